@@ -1,0 +1,121 @@
+"""The classic stereo MRF benchmark energies of Szeliski et al. (PAMI 2008).
+
+:func:`mrf2008` builds the tsukuba, venus and teddy energies exactly as the original
+``mrfstereo`` program does: Birchfield–Tomasi data costs on RGB (integers), truncated by
+``channels * t`` (absolute) or ``t * t`` (squared), ``min(worst, truncation)`` where the match
+leaves the image, ``lambda * w_pq * min(|a - b|^k, Vmax)`` on the 4-connected grid, with the
+gradient cue ``w = p`` where ``sum_c dI^2 < channels * g^2``. All terms are integers, so every
+energy is exact and comparable to the published figures to the unit.
+
+References
+----------
+R. Szeliski et al., "A Comparative Study of Energy Minimization Methods for Markov Random Fields
+with Smoothness-Based Priors", IEEE TPAMI 30(6):1068-1080, 2008.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .costs import birchfield_tomasi, gradient_weights
+from .data import Scene, load_middlebury
+from .energy import Problem, Smoothness
+from .errors import InputError
+
+__all__ = ["MRF2008", "MRF2008Settings", "mrf2008", "mrf2008_reference", "mrf2008_scene"]
+
+
+@dataclass(frozen=True)
+class MRF2008Settings:
+    """One benchmark energy's parameters (see ``shared/benchmarks.md``)."""
+
+    n_labels: int
+    squared: bool
+    truncation: int | None
+    k: int
+    vmax: int
+    lam: int
+    gradient_threshold: int | None
+    gradient_penalty: int | None
+    scale: int
+
+
+MRF2008: dict[str, MRF2008Settings] = {
+    "tsukuba": MRF2008Settings(16, False, None, 1, 2, 20, 8, 2, 16),
+    "venus": MRF2008Settings(20, True, 16, 2, 7, 50, None, None, 8),
+    "teddy": MRF2008Settings(60, False, 16, 1, 1, 10, 10, 3, 4),
+}
+
+
+def _settings(name: str) -> MRF2008Settings:
+    key = name.lower()
+    if key not in MRF2008:
+        raise InputError(f"unknown mrf2008 energy {name!r}; valid: {', '.join(MRF2008)}")
+    return MRF2008[key]
+
+
+def mrf2008_scene(name: str, root: Path | str | None = None) -> Scene:
+    """The Middlebury scene behind an mrf2008 energy (images, ground truth, masks)."""
+    _settings(name)
+    return load_middlebury(name, root)
+
+
+def mrf2008_problem(scene: Scene, name: str) -> Problem:
+    """Build the benchmark energy ``name`` from an already loaded ``scene``."""
+    s = _settings(name)
+    left, right = scene.left, scene.right
+    channels = 1 if left.ndim == 2 else left.shape[2]
+    truncation = None
+    if s.truncation is not None:
+        truncation = s.truncation * s.truncation if s.squared else channels * s.truncation
+    unary = birchfield_tomasi(
+        left, right, np.arange(s.n_labels), squared=s.squared, truncation=truncation,
+        out_of_image="worst", dtype=np.int32,
+    )
+    weights = None
+    if s.gradient_threshold is not None:
+        weights = gradient_weights(left, s.gradient_threshold, s.gradient_penalty)
+    return Problem(
+        unary,
+        Smoothness.middlebury(s.k, s.vmax),
+        s.lam,
+        neighborhood=4,
+        weights=weights,
+        info={"benchmark": "mrf2008", "scene": name.lower(), "dmin": 0},
+    )
+
+
+def mrf2008(name: str, root: Path | str | None = None) -> Problem:
+    """The mrf2008 benchmark energy ``name`` (``"tsukuba"``, ``"venus"`` or ``"teddy"``).
+
+    Examples
+    --------
+    >>> from energy_stereo import evaluate, mrf2008
+    >>> import numpy as np
+    >>> p = mrf2008("tsukuba")                       # doctest: +SKIP
+    >>> evaluate(p, np.zeros(p.shape, int)).total    # doctest: +SKIP
+    5046306
+    """
+    return mrf2008_problem(mrf2008_scene(name, root), name)
+
+
+def mrf2008_reference(name: str, solver: str, root: Path | str | None = None) -> np.ndarray:
+    """The labelling the original ``mrfstereo`` program produced (``data/reference/mrf2008``).
+
+    ``solver`` is one of icm, expansion, swap, trw-s, bp-s, bp-m.
+    """
+    from .data import data_root
+    from .io import read_image
+
+    s = _settings(name)
+    base = (Path(root) if root is not None else data_root()).parent / "reference" / "mrf2008"
+    path = base / f"{name.lower()}-{solver.lower()}.png"
+    if not path.exists():
+        raise InputError(f"no reference labelling at {path}")
+    stored = read_image(path).astype(np.int64)
+    if np.any(stored % s.scale):
+        raise InputError(f"{path}: values are not multiples of the scale {s.scale}")
+    return stored // s.scale

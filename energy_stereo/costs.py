@@ -1,0 +1,401 @@
+"""Matching costs: the disparity-space image (DSI) ``C(y, x, d)`` and edge weights.
+
+Label ``l`` of a cost volume stands for the disparity ``d = dmin + l``: left pixel ``(x, y)`` is
+compared with right pixel ``(x - d, y)``. Volumes are labels-last arrays ``(H, W, L)``; integer
+images give integer (exact) costs unless a float dtype is asked for.
+
+The out-of-image policy decides the cost where ``x - d`` falls outside the right image:
+``"worst"`` (the largest cost the metric can produce for this image type, truncated like every
+other cost), ``"clamp"`` (compare with the nearest column of the right image), or a number.
+
+References
+----------
+S. Birchfield and C. Tomasi, "A Pixel Dissimilarity Measure That Is Insensitive to Image
+Sampling", IEEE TPAMI 20(4), 1998.
+D. Scharstein and R. Szeliski, "A taxonomy and evaluation of dense two-frame stereo
+correspondence algorithms", IJCV 47, 2002 (matching cost and aggregation steps).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._cost_kernels import shifted_cost
+from .errors import InputError
+
+__all__ = [
+    "METRICS",
+    "aggregate_box",
+    "birchfield_tomasi",
+    "contrast_weights",
+    "cost_volume",
+    "disparity_range",
+    "gradient_weights",
+    "pixel_cost",
+]
+
+METRICS = ("absolute", "squared", "bt", "bt_squared")
+
+
+def _as_image(image: np.ndarray, name: str) -> np.ndarray:
+    image = np.asarray(image)
+    if image.ndim == 2:
+        image = image[:, :, None]
+    if image.ndim != 3 or image.shape[2] not in (1, 2, 3, 4):
+        raise InputError(f"{name} image must be (H, W) or (H, W, C) with C <= 4, got {image.shape}")
+    if image.shape[0] == 0 or image.shape[1] == 0:
+        raise InputError(f"{name} image is empty: {image.shape}")
+    if not (np.issubdtype(image.dtype, np.integer) or np.issubdtype(image.dtype, np.floating)):
+        raise InputError(f"{name} image must be integer or float, got dtype {image.dtype}")
+    if np.issubdtype(image.dtype, np.floating) and not np.all(np.isfinite(image)):
+        raise InputError(f"{name} image has NaN or inf values")
+    return image
+
+
+def _check_pair(left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    left, right = _as_image(left, "left"), _as_image(right, "right")
+    if left.shape != right.shape:
+        raise InputError(f"left and right images differ in size: {left.shape} vs {right.shape}")
+    if np.issubdtype(left.dtype, np.integer) != np.issubdtype(right.dtype, np.integer):
+        raise InputError(f"left and right images differ in type: {left.dtype} vs {right.dtype}")
+    return left, right
+
+
+def disparity_range(
+    dmin: int = 0, dmax: int | None = None, n_labels: int | None = None
+) -> np.ndarray:
+    """The integer disparities ``dmin .. dmax`` of the labels (one of dmax, n_labels given)."""
+    if (dmax is None) == (n_labels is None):
+        raise InputError("give exactly one of dmax and n_labels")
+    if n_labels is not None:
+        if n_labels < 1:
+            raise InputError(f"the disparity range is empty: n_labels = {n_labels}")
+        dmax = dmin + n_labels - 1
+    if int(dmax) != dmax or int(dmin) != dmin:
+        raise InputError(f"disparities must be integers, got dmin={dmin}, dmax={dmax}")
+    if dmax < dmin:
+        raise InputError(f"the disparity range is empty: dmin={dmin} > dmax={dmax}")
+    return np.arange(int(dmin), int(dmax) + 1)
+
+
+def _value_range(left: np.ndarray, right: np.ndarray) -> int | float:
+    if left.dtype.kind == "u":
+        return int(np.iinfo(left.dtype).max)
+    if left.dtype.kind == "i":
+        return int(max(left.max(), right.max()) - min(left.min(), right.min()))
+    return float(max(left.max(), right.max()) - min(left.min(), right.min()))
+
+
+def _work(image: np.ndarray) -> np.ndarray:
+    # int32 holds every sum of squared 16-bit differences of up to 4 channels only for 8-bit
+    # images; wider integer images use int64.
+    if np.issubdtype(image.dtype, np.integer):
+        return image.astype(np.int32 if image.dtype.itemsize == 1 else np.int64)
+    return image.astype(np.float64)
+
+
+def _shift_cost(
+    left: np.ndarray,
+    right: np.ndarray,
+    disparities: np.ndarray,
+    metric: str,
+    out_of_image: str | float,
+    worst: int | float,
+    truncation: int | float | None,
+    dtype: np.dtype,
+) -> np.ndarray:
+    """Shared driver of the pixel costs: policy checks, then one compiled loop."""
+    height, width, _ = left.shape
+    if isinstance(out_of_image, str):
+        if out_of_image not in ("worst", "clamp"):
+            raise InputError(f"out_of_image must be 'worst', 'clamp' or a number, got {out_of_image!r}")
+        fill = worst
+    else:
+        fill = out_of_image
+        if not np.isfinite(fill) or fill < 0:
+            raise InputError(f"out_of_image cost must be a finite number >= 0, got {fill}")
+    if truncation is not None and (not np.isfinite(truncation) or truncation < 0):
+        raise InputError(f"truncation must be a finite number >= 0, got {truncation}")
+    integer = left.dtype.kind in "iu" and float(fill).is_integer() and (
+        truncation is None or float(truncation).is_integer()
+    )
+    work = np.int64 if integer else np.float64
+    lw, rw = left.astype(work), right.astype(work)
+    if metric.startswith("bt"):
+        lo1, hi1 = _bt_bounds(lw)
+        lo2, hi2 = _bt_bounds(rw)
+    else:
+        lo1 = hi1 = lo2 = hi2 = lw
+    volume = np.empty((height, width, len(disparities)), dtype=dtype)
+    shifted_cost(
+        lw, rw, lo1, hi1, lo2, hi2, np.ascontiguousarray(disparities, dtype=np.int64),
+        METRICS.index(metric), work(fill), work(0 if truncation is None else truncation),
+        truncation is not None, out_of_image == "clamp", volume,
+    )
+    return volume
+
+
+def _resolve_dtype(left: np.ndarray, dtype, truncation, fill) -> np.dtype:
+    if dtype is not None:
+        return np.dtype(dtype)
+    exact = np.issubdtype(left.dtype, np.integer) and (
+        truncation is None or float(truncation).is_integer()
+    ) and (isinstance(fill, str) or float(fill).is_integer())
+    return np.dtype(np.int32 if exact else np.float32)
+
+
+def pixel_cost(
+    left: np.ndarray,
+    right: np.ndarray,
+    disparities: np.ndarray,
+    *,
+    metric: str = "absolute",
+    truncation: float | None = None,
+    out_of_image: str | float = "worst",
+    dtype: np.dtype | None = None,
+) -> np.ndarray:
+    """Pixel-wise absolute or squared differences summed over colour channels.
+
+    Parameters
+    ----------
+    left, right : ndarray, (H, W) or (H, W, C)
+        The rectified pair, integer or float.
+    disparities : array_like of int
+        Disparity of each label (e.g. :func:`disparity_range`).
+    metric : {"absolute", "squared"}
+        ``sum_c |L - R|`` or ``sum_c (L - R)^2``.
+    truncation : float, optional
+        Costs are capped at this value (in cost units), making the data term robust.
+    out_of_image : {"worst", "clamp"} or float
+        Cost where ``x - d`` leaves the right image (see the module docstring).
+    dtype : dtype, optional
+        Output type; default int32 for integer images (exact), float32 otherwise.
+
+    Returns
+    -------
+    ndarray, (H, W, L)
+    """
+    left, right = _check_pair(left, right)
+    if metric not in ("absolute", "squared"):
+        raise InputError(f"unknown pixel metric {metric!r}; valid: absolute, squared")
+    disparities = np.asarray(disparities, dtype=np.int64).ravel()
+    channels = left.shape[2]
+    span = _value_range(left, right)
+    worst = channels * (span if metric == "absolute" else span * span)
+    out_dtype = _resolve_dtype(left, dtype, truncation, out_of_image)
+    return _shift_cost(left, right, disparities, metric, out_of_image, worst, truncation, out_dtype)
+
+
+def _bt_bounds(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Min and max of a pixel and its half-pixel neighbours (averages floored for integers)."""
+    if image.shape[1] == 1:
+        return image, image
+    left_nb = np.concatenate([image[:, :1], image[:, :-1]], axis=1)
+    right_nb = np.concatenate([image[:, 1:], image[:, -1:]], axis=1)
+    if np.issubdtype(image.dtype, np.integer):
+        half_l, half_r = (image + left_nb) // 2, (image + right_nb) // 2
+    else:
+        half_l, half_r = (image + left_nb) / 2, (image + right_nb) / 2
+    lo = np.minimum(np.minimum(image, half_l), half_r)
+    hi = np.maximum(np.maximum(image, half_l), half_r)
+    return lo, hi
+
+
+def birchfield_tomasi(
+    left: np.ndarray,
+    right: np.ndarray,
+    disparities: np.ndarray,
+    *,
+    squared: bool = False,
+    truncation: float | None = None,
+    out_of_image: str | float = "worst",
+    dtype: np.dtype | None = None,
+) -> np.ndarray:
+    """The sampling-insensitive dissimilarity of Birchfield and Tomasi (1998).
+
+    For each image ``lo``/``hi`` are the min/max of the pixel value and the averages with its left
+    and right neighbours (rounded down for integer images; at the first and last column the
+    missing neighbour's average is the pixel itself). Per channel ``bt = min(max(0, c1 - hi2,
+    lo2 - c1), max(0, c2 - hi1, lo1 - c2))``; the cost is ``sum_c bt`` or, with ``squared``,
+    ``sum_c bt^2``. This is exactly the data term of the Middlebury MRF benchmark.
+
+    Parameters are those of :func:`pixel_cost`; ``truncation`` is in cost units (the benchmark
+    truncates absolute costs at ``channels * t`` and squared costs at ``t * t``).
+    """
+    left, right = _check_pair(left, right)
+    disparities = np.asarray(disparities, dtype=np.int64).ravel()
+    channels = left.shape[2]
+    span = _value_range(left, right)
+    worst = channels * (span * span if squared else span)
+    out_dtype = _resolve_dtype(left, dtype, truncation, out_of_image)
+    metric = "bt_squared" if squared else "bt"
+    return _shift_cost(left, right, disparities, metric, out_of_image, worst, truncation, out_dtype)
+
+
+def aggregate_box(volume: np.ndarray, size: int, *, mode: str = "sum") -> np.ndarray:
+    """Sum (or mean) of the costs over a ``size x size`` window around each pixel.
+
+    Uses integral images over all labels at once, so the cost is independent of the window size.
+    The image is mirrored at its borders (``reflect``, edge pixel repeated), so every window holds
+    ``size^2`` costs. Integer volumes stay integer and exact with ``mode="sum"``; a window of
+    absolute differences is SAD, of squared differences SSD.
+
+    Parameters
+    ----------
+    volume : ndarray, (H, W, L)
+    size : int
+        Odd window width; 1 returns a copy.
+    mode : {"sum", "mean"}
+    """
+    volume = np.asarray(volume)
+    if volume.ndim != 3:
+        raise InputError(f"cost volume must be (H, W, L), got {volume.shape}")
+    if int(size) != size or size < 1 or size % 2 == 0:
+        raise InputError(f"window size must be a positive odd integer, got {size}")
+    if mode not in ("sum", "mean"):
+        raise InputError(f"aggregation mode must be 'sum' or 'mean', got {mode!r}")
+    size = int(size)
+    if size == 1:
+        return volume.astype(np.float32 if mode == "mean" and volume.dtype.kind in "iu" else volume.dtype)
+    radius = size // 2
+    integer = np.issubdtype(volume.dtype, np.integer)
+    acc = np.int64 if integer else np.float64
+    padded = np.pad(volume, ((radius, radius), (radius, radius), (0, 0)), mode="symmetric")
+    integral = np.zeros((padded.shape[0] + 1, padded.shape[1] + 1, volume.shape[2]), dtype=acc)
+    np.cumsum(padded, axis=0, dtype=acc, out=integral[1:, 1:])
+    np.cumsum(integral[1:, 1:], axis=1, out=integral[1:, 1:])
+    height, width = volume.shape[:2]
+    total = (
+        integral[size : size + height, size : size + width]
+        - integral[:height, size : size + width]
+        - integral[size : size + height, :width]
+        + integral[:height, :width]
+    )
+    if mode == "mean":
+        return (total / (size * size)).astype(np.float32)
+    if integer:
+        info = np.iinfo(np.int32)
+        if total.max(initial=0) <= info.max and total.min(initial=0) >= info.min:
+            return total.astype(np.int32)
+        return total
+    return total.astype(volume.dtype)
+
+
+def cost_volume(
+    left: np.ndarray,
+    right: np.ndarray,
+    *,
+    dmin: int = 0,
+    dmax: int | None = None,
+    n_labels: int | None = None,
+    metric: str = "absolute",
+    truncation: float | None = None,
+    out_of_image: str | float = "worst",
+    window: int = 1,
+    aggregation: str = "sum",
+    dtype: np.dtype | None = None,
+) -> np.ndarray:
+    """Build the disparity-space image ``C(y, x, l)`` for disparities ``dmin + l``.
+
+    Parameters
+    ----------
+    left, right : ndarray
+        Rectified pair, ``(H, W)`` grey or ``(H, W, C)`` colour, integer or float.
+    dmin, dmax, n_labels : int
+        The disparity range: ``dmin .. dmax`` or ``n_labels`` labels from ``dmin``.
+    metric : {"absolute", "squared", "bt", "bt_squared"}
+        Pixel dissimilarity: absolute or squared difference, or Birchfield–Tomasi.
+    truncation : float, optional
+        Cap applied to each pixel cost before aggregation.
+    out_of_image : {"worst", "clamp"} or float
+        Cost where the match leaves the right image.
+    window : int
+        Odd size of the square aggregation window (1 = pixel costs); ``metric="absolute"`` with
+        a window is SAD, ``"squared"`` SSD.
+    aggregation : {"sum", "mean"}
+        Window sum (exact for integers) or mean.
+    dtype : dtype, optional
+        Output type of the pixel costs; default int32 for integer images.
+
+    Returns
+    -------
+    ndarray, (H, W, L)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> left = np.array([[10, 20, 30, 40]], dtype=np.uint8)
+    >>> right = np.array([[20, 30, 40, 50]], dtype=np.uint8)
+    >>> cost_volume(left, right, n_labels=2)[0, 1:, 1]  # d = 1 matches exactly
+    array([0, 0, 0], dtype=int32)
+    """
+    disparities = disparity_range(dmin, dmax, n_labels)
+    if metric in ("absolute", "squared"):
+        volume = pixel_cost(
+            left, right, disparities, metric=metric, truncation=truncation,
+            out_of_image=out_of_image, dtype=dtype,
+        )
+    elif metric in ("bt", "bt_squared"):
+        volume = birchfield_tomasi(
+            left, right, disparities, squared=metric == "bt_squared", truncation=truncation,
+            out_of_image=out_of_image, dtype=dtype,
+        )
+    else:
+        raise InputError(f"unknown matching cost {metric!r}; valid: {', '.join(METRICS)}")
+    return aggregate_box(volume, window, mode=aggregation) if window != 1 else volume
+
+
+def _neighbour_differences(image: np.ndarray, neighborhood: int) -> list[np.ndarray]:
+    """Sum over channels of squared differences across each grid direction's edges."""
+    from .energy import grid_directions, grid_edge_slices
+
+    image = _work(_as_image(image, "guide"))
+    height, width, _ = image.shape
+    out = []
+    for offset in grid_directions(neighborhood):
+        s, d = grid_edge_slices(offset, height, width)
+        diff = image[s] - image[d]
+        out.append((diff * diff).sum(axis=-1))
+    return out
+
+
+def gradient_weights(
+    image: np.ndarray, threshold: float, penalty: float, *, neighborhood: int = 4
+) -> tuple[np.ndarray, ...]:
+    """The gradient cue of the Middlebury MRF benchmark: weight ``penalty`` on flat edges.
+
+    For each edge, ``s = sum_c (I_p - I_q)^2`` over the channels of the (left) image; the weight
+    is ``penalty`` where ``s < channels * threshold^2`` and 1 elsewhere, so the smoothness is
+    stronger inside uniform regions than across intensity edges, where depth edges are likely.
+    Integer penalties give integer weights.
+
+    Returns
+    -------
+    tuple of ndarray
+        One weight array per grid direction, ready for ``Problem(weights=...)``.
+    """
+    channels = _as_image(image, "guide").shape[2]
+    limit = channels * threshold * threshold
+    dtype = np.int64 if float(penalty).is_integer() else np.float64
+    return tuple(
+        np.where(s < limit, penalty, 1).astype(dtype) for s in _neighbour_differences(image, neighborhood)
+    )
+
+
+def contrast_weights(
+    image: np.ndarray, sigma: float, *, neighborhood: int = 4, floor: float = 0.0
+) -> tuple[np.ndarray, ...]:
+    """Exponential contrast weights ``w = floor + (1 - floor) exp(-||I_p - I_q||^2 / (2 sigma^2))``.
+
+    The classic contrast-sensitive Potts weighting (Boykov and Jolly, ICCV 2001): edges across a
+    strong intensity change cost less to cut. ``sigma`` is in intensity units (per pixel, all
+    channels together); ``floor`` keeps a minimum smoothness everywhere.
+    """
+    if sigma <= 0:
+        raise InputError(f"sigma must be > 0, got {sigma}")
+    if not 0 <= floor <= 1:
+        raise InputError(f"floor must lie in [0, 1], got {floor}")
+    return tuple(
+        floor + (1 - floor) * np.exp(-s / (2.0 * sigma * sigma))
+        for s in _neighbour_differences(image, neighborhood)
+    )

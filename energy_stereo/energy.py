@@ -1,0 +1,800 @@
+"""The energy model: one immutable problem type and the one evaluator.
+
+A labelling ``d`` assigns one of ``L`` labels to every node (pixel) ``p``. Its energy is
+
+.. math::
+
+    E(d) = \\sum_p D_p(d_p) + \\lambda \\sum_{(p, q)} w_{pq} V(d_p, d_q)
+
+where ``D`` is the data cost (the disparity-space image for stereo), ``V`` the smoothness
+(pairwise) term, ``lambda`` its global weight and ``w_pq >= 0`` an optional weight per edge.
+Following the Middlebury MRF library (Szeliski et al., PAMI 2008) ``V`` is one of the classic
+families ``min(|a - b|^k, Vmax)`` (Potts, linear, truncated linear, quadratic, truncated
+quadratic) or any ``(L, L)`` table. Labels are indices ``0 .. L-1``; ``V`` is a function of label
+indices (for stereo with unit disparity steps, of disparity differences).
+
+Grid problems hold a ``(H, W, L)`` cost volume (labels last) on the 4- or 8-connected grid;
+general problems hold ``(N, L)`` costs and an explicit edge list. Solvers never define their own
+energy: every energy they report is recomputed by :func:`evaluate`. Problems with integer costs,
+integer weights, an integer ``lambda`` and an integer ``V`` are evaluated in exact integer
+arithmetic and report Python ``int`` energies.
+
+References
+----------
+R. Szeliski, R. Zabih, D. Scharstein, O. Veksler, V. Kolmogorov, A. Agarwala, M. Tappen and
+C. Rother, "A Comparative Study of Energy Minimization Methods for Markov Random Fields with
+Smoothness-Based Priors", IEEE TPAMI 30(6), 2008.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = [
+    "DIRECTION_NAMES",
+    "SMOOTHNESS_KINDS",
+    "EnergyTerms",
+    "Problem",
+    "Smoothness",
+    "evaluate",
+    "grid_directions",
+    "grid_edge_slices",
+]
+
+SMOOTHNESS_KINDS = (
+    "potts",
+    "linear",
+    "truncated_linear",
+    "quadratic",
+    "truncated_quadratic",
+    "table",
+)
+#: Integer codes of the smoothness families, shared with the compiled kernels.
+KIND_CODES = {kind: code for code, kind in enumerate(SMOOTHNESS_KINDS)}
+
+#: Names of the grid edge directions, in order; 4-connected grids use the first two.
+DIRECTION_NAMES = ("horizontal", "vertical", "diagonal", "antidiagonal")
+_OFFSETS = ((0, 1), (1, 0), (1, 1), (1, -1))
+
+
+def grid_directions(neighborhood: int) -> tuple[tuple[int, int], ...]:
+    """Edge offsets ``(dy, dx)`` of a grid: each unordered neighbour pair appears once.
+
+    ``(0, 1)`` joins a pixel to its right neighbour, ``(1, 0)`` to the one below, ``(1, 1)``
+    down-right and ``(1, -1)`` down-left.
+    """
+    if neighborhood not in (4, 8):
+        raise InputError(f"neighborhood must be 4 or 8, got {neighborhood!r}")
+    return _OFFSETS[: 2 if neighborhood == 4 else 4]
+
+
+def grid_edge_slices(
+    offset: tuple[int, int], height: int, width: int
+) -> tuple[tuple[slice, slice], tuple[slice, slice]]:
+    """Slices selecting the two ends of every edge with ``offset`` on an ``(H, W)`` grid.
+
+    ``a[src]`` and ``a[dst]`` have the shape of the direction's weight array,
+    ``(H - dy, W - |dx|)``, and ``dst`` is ``src`` moved by ``(dy, dx)``.
+    """
+    dy, dx = offset
+    rows_src, rows_dst = slice(0, height - dy), slice(dy, height)
+    if dx >= 0:
+        cols_src, cols_dst = slice(0, width - dx), slice(dx, width)
+    else:
+        cols_src, cols_dst = slice(-dx, width), slice(0, width + dx)
+    return (rows_src, cols_src), (rows_dst, cols_dst)
+
+
+def _is_integral_number(value: Any) -> bool:
+    if isinstance(value, (bool, np.bool_)):
+        return False
+    if isinstance(value, (int, np.integer)):
+        return True
+    return isinstance(value, (float, np.floating)) and float(value).is_integer()
+
+
+def _readonly(array: np.ndarray) -> np.ndarray:
+    array = np.array(array, copy=True)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class Smoothness:
+    """The pairwise term ``V(a, b)`` of labels ``a`` and ``b``.
+
+    Use the constructors (:meth:`potts`, :meth:`linear`, :meth:`truncated_linear`,
+    :meth:`quadratic`, :meth:`truncated_quadratic`, :meth:`from_table`, :meth:`middlebury`)
+    rather than the raw fields.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`SMOOTHNESS_KINDS`.
+    truncation : int or float or None
+        ``Vmax`` of the truncated families: ``V = min(|a - b|^k, truncation)``.
+    """
+
+    kind: str
+    truncation: int | float | None = None
+    values: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.kind not in SMOOTHNESS_KINDS:
+            raise InputError(
+                f"unknown smoothness {self.kind!r}; valid: {', '.join(SMOOTHNESS_KINDS)}"
+            )
+        truncated = self.kind.startswith("truncated_")
+        if truncated:
+            if self.truncation is None or not np.isfinite(self.truncation):
+                raise InputError(f"{self.kind} smoothness needs a finite truncation")
+            if self.truncation < 0:
+                raise InputError(f"truncation must be >= 0, got {self.truncation}")
+            if _is_integral_number(self.truncation):
+                object.__setattr__(self, "truncation", int(self.truncation))
+        elif self.truncation is not None:
+            raise InputError(f"{self.kind} smoothness takes no truncation")
+        if self.kind == "table":
+            table = np.asarray(self.values)
+            if table.ndim != 2 or table.shape[0] != table.shape[1] or table.shape[0] == 0:
+                raise InputError(f"a smoothness table must be square (L, L), got {table.shape}")
+            if not (np.issubdtype(table.dtype, np.integer) or np.issubdtype(table.dtype, np.floating)):
+                raise InputError(f"a smoothness table must be numeric, got dtype {table.dtype}")
+            if not np.all(np.isfinite(table)):
+                raise InputError("a smoothness table must be finite")
+            table = table.astype(np.int64 if np.issubdtype(table.dtype, np.integer) else np.float64)
+            object.__setattr__(self, "values", _readonly(table))
+        elif self.values is not None:
+            raise InputError("only a 'table' smoothness takes values")
+
+    # --- constructors -------------------------------------------------------------------
+    @classmethod
+    def potts(cls) -> Smoothness:
+        """``V(a, b) = [a != b]``."""
+        return cls("potts")
+
+    @classmethod
+    def linear(cls) -> Smoothness:
+        """``V(a, b) = |a - b|`` (L1)."""
+        return cls("linear")
+
+    @classmethod
+    def truncated_linear(cls, truncation: float) -> Smoothness:
+        """``V(a, b) = min(|a - b|, truncation)``."""
+        return cls("truncated_linear", truncation)
+
+    @classmethod
+    def quadratic(cls) -> Smoothness:
+        """``V(a, b) = (a - b)^2``."""
+        return cls("quadratic")
+
+    @classmethod
+    def truncated_quadratic(cls, truncation: float) -> Smoothness:
+        """``V(a, b) = min((a - b)^2, truncation)``."""
+        return cls("truncated_quadratic", truncation)
+
+    @classmethod
+    def from_table(cls, table: np.ndarray) -> Smoothness:
+        """Any ``(L, L)`` table ``V[a, b]``; integer tables stay integer."""
+        return cls("table", values=np.asarray(table))
+
+    @classmethod
+    def middlebury(cls, k: int, vmax: float | None = None) -> Smoothness:
+        """The Middlebury MRF library's family ``V = min(|a - b|^k, vmax)``.
+
+        ``k = 1`` gives linear (truncated at ``vmax``; ``vmax = 1`` is Potts), ``k = 2``
+        quadratic; other exponents give an explicit table when a label count is known, so
+        they are rejected here.
+        """
+        if k == 1:
+            if vmax is None:
+                return cls.linear()
+            return cls.potts() if vmax == 1 else cls.truncated_linear(vmax)
+        if k == 2:
+            return cls.quadratic() if vmax is None else cls.truncated_quadratic(vmax)
+        raise InputError(f"middlebury smoothness supports k = 1 or 2, got {k}; use from_table")
+
+    @classmethod
+    def coerce(cls, value: Smoothness | str | np.ndarray) -> Smoothness:
+        """Accept a :class:`Smoothness`, an untruncated family name or a table."""
+        if isinstance(value, Smoothness):
+            return value
+        if isinstance(value, str):
+            if value in ("potts", "linear", "quadratic"):
+                return cls(value)
+            raise InputError(
+                f"smoothness {value!r} needs parameters or is unknown: use "
+                "Smoothness.truncated_linear(t), Smoothness.truncated_quadratic(t), "
+                "or one of 'potts', 'linear', 'quadratic'"
+            )
+        return cls.from_table(np.asarray(value))
+
+    # --- evaluation ---------------------------------------------------------------------
+    @property
+    def is_integer(self) -> bool:
+        """Whether every value of ``V`` is an integer (so energies can stay exact)."""
+        if self.kind == "table":
+            return bool(np.issubdtype(self.values.dtype, np.integer))
+        return self.truncation is None or isinstance(self.truncation, int)
+
+    def table(self, n_labels: int) -> np.ndarray:
+        """The ``(L, L)`` table of ``V`` for ``n_labels`` labels (int64 when integral)."""
+        if self.kind == "table":
+            if self.values.shape[0] != n_labels:
+                raise InputError(
+                    f"smoothness table is {self.values.shape[0]}x{self.values.shape[0]} "
+                    f"but the problem has {n_labels} labels"
+                )
+            return self.values
+        labels = np.arange(n_labels, dtype=np.int64)
+        diff = np.abs(labels[:, None] - labels[None, :])
+        if self.kind == "potts":
+            table = (diff != 0).astype(np.int64)
+        elif self.kind in ("linear", "truncated_linear"):
+            table = diff
+        else:
+            table = diff * diff
+        if self.truncation is not None:
+            table = np.minimum(table, self.truncation)
+        return _readonly(table.astype(np.int64 if self.is_integer else np.float64))
+
+    def describe(self) -> str:
+        """A short human-readable form, e.g. ``truncated_linear(2)``."""
+        if self.kind == "table":
+            return f"table({self.values.shape[0]}x{self.values.shape[0]})"
+        return self.kind if self.truncation is None else f"{self.kind}({self.truncation})"
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-serialisable description (tables as nested lists)."""
+        out: dict[str, Any] = {"kind": self.kind}
+        if self.truncation is not None:
+            out["truncation"] = self.truncation
+        if self.kind == "table":
+            out["values"] = self.values.tolist()
+        return out
+
+
+def _table_is_semimetric(table: np.ndarray) -> bool:
+    diag = np.diagonal(table)
+    off = table[~np.eye(table.shape[0], dtype=bool)]
+    return bool(
+        np.array_equal(table, table.T) and np.all(diag == 0) and np.all(off > 0)
+    )
+
+
+def _table_is_metric(table: np.ndarray) -> bool:
+    if not _table_is_semimetric(table):
+        return False
+    n = table.shape[0]
+    # triangle inequality V(a, c) <= V(a, b) + V(b, c), one middle label at a time (O(L^3))
+    for b in range(n):
+        if np.any(table > table[:, b : b + 1] + table[b : b + 1, :]):
+            return False
+    return True
+
+
+@dataclass(frozen=True)
+class EnergyTerms:
+    """The energy of a labelling: ``total = data + smoothness``.
+
+    Integer problems give Python ``int`` values (exact); others ``float``.
+    """
+
+    data: int | float
+    smoothness: int | float
+    total: int | float
+
+    def to_dict(self) -> dict[str, int | float]:
+        return {"data": self.data, "smoothness": self.smoothness, "total": self.total}
+
+
+class Problem:
+    """An immutable MRF energy: data costs, smoothness, ``lambda`` and the graph.
+
+    Parameters
+    ----------
+    unary : array_like, shape (H, W, L)
+        Data cost ``D_p(l)`` of giving pixel ``p = (y, x)`` the label ``l`` (labels last).
+        Integer arrays stay integer (exact energies); other arrays are stored as float32 unless
+        already float64. Must be finite. It is copied: later changes to the argument do not
+        change the problem.
+    smoothness : Smoothness, str or array_like, default "potts"
+        The pairwise term ``V``. A string names an untruncated family, an ``(L, L)`` array is a
+        table.
+    lam : float, default 1
+        Weight ``lambda >= 0`` of the smoothness term; larger values give smoother labellings.
+    neighborhood : {4, 8}, default 4
+        Grid connectivity. With 8, diagonal edges join each pixel to its down-right and
+        down-left neighbours and carry weights of their own.
+    weights : mapping or sequence of array_like, optional
+        Per-edge weights ``w_pq >= 0``, one array per direction in :data:`DIRECTION_NAMES`
+        order (or a mapping from those names); the array of direction ``(dy, dx)`` has shape
+        ``(H - dy, W - |dx|)`` and entry ``[y, x]`` weighs the edge whose first end is the
+        ``[y, x]`` element of :func:`grid_edge_slices`. A scalar is broadcast; missing
+        directions get weight 1.
+    label_values : array_like, optional
+        The disparity (or other quantity) of each label, for :meth:`to_disparity`; default
+        ``0 .. L-1``.
+    info : mapping, optional
+        Provenance (scene, cost settings, ...), carried into results.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from energy_stereo import Problem, Smoothness, evaluate
+    >>> unary = np.array([[[0, 5], [4, 0], [0, 3]]])  # one row, three pixels, two labels
+    >>> problem = Problem(unary, Smoothness.potts(), lam=2)
+    >>> evaluate(problem, np.array([[0, 1, 0]]))
+    EnergyTerms(data=0, smoothness=4, total=4)
+    """
+
+    __slots__ = (
+        "_directions",
+        "_edge_cache",
+        "_frozen",
+        "_is_integer",
+        "_lam",
+        "_neighborhood",
+        "_shape",
+        "_smoothness",
+        "_table",
+        "_unary",
+        "_weighted",
+        "_weights",
+        "info",
+        "label_values",
+    )
+
+    def __init__(
+        self,
+        unary: np.ndarray,
+        smoothness: Smoothness | str | np.ndarray = "potts",
+        lam: float = 1,
+        *,
+        neighborhood: int = 4,
+        weights: Mapping[str, Any] | Sequence[Any] | None = None,
+        label_values: np.ndarray | None = None,
+        info: Mapping[str, Any] | None = None,
+    ) -> None:
+        unary = np.asarray(unary)
+        if unary.ndim != 3:
+            raise InputError(
+                f"grid data costs must have shape (H, W, L), got {unary.shape}; "
+                "use Problem.from_edges for general graphs"
+            )
+        directions = grid_directions(neighborhood)
+        height, width, _ = unary.shape
+        self._init_common(unary, smoothness, lam, label_values, info)
+        self._shape = (height, width)
+        self._neighborhood = neighborhood
+        self._directions = directions
+        self._weights, self._weighted = self._grid_weights(weights, directions, height, width)
+        self._finish()
+
+    # --- construction helpers -----------------------------------------------------------
+    def _init_common(self, unary, smoothness, lam, label_values, info) -> None:
+        if unary.shape[-1] < 1 or unary.size == 0:
+            raise InputError(f"data costs must have at least one node and one label, got {unary.shape}")
+        if np.issubdtype(unary.dtype, np.bool_) or not (
+            np.issubdtype(unary.dtype, np.integer) or np.issubdtype(unary.dtype, np.floating)
+        ):
+            raise InputError(f"data costs must be integer or float, got dtype {unary.dtype}")
+        if np.issubdtype(unary.dtype, np.floating):
+            if not np.all(np.isfinite(unary)):
+                raise InputError(
+                    "data costs must be finite (no NaN or inf); use a large finite cost instead"
+                )
+            if unary.dtype != np.float64:
+                unary = unary.astype(np.float32)
+        elif unary.dtype == np.uint64 or unary.dtype.itemsize > 8:
+            raise InputError(f"unsupported integer dtype {unary.dtype}; use int64 or smaller")
+        self._unary = _readonly(unary)
+        self._smoothness = Smoothness.coerce(smoothness)
+        n_labels = unary.shape[-1]
+        self._table = self._smoothness.table(n_labels)
+        if isinstance(lam, (bool, np.bool_)) or not np.isscalar(lam) or not np.isfinite(lam):
+            raise InputError(f"lambda must be a finite number, got {lam!r}")
+        if lam < 0:
+            raise InputError(f"lambda must be >= 0, got {lam}")
+        self._lam = lam
+        if label_values is None:
+            self.label_values = _readonly(np.arange(n_labels, dtype=np.float64))
+        else:
+            values = np.asarray(label_values, dtype=np.float64)
+            if values.shape != (n_labels,):
+                raise InputError(f"label_values must have shape ({n_labels},), got {values.shape}")
+            self.label_values = _readonly(values)
+        self.info = dict(info or {})
+        self._edge_cache = None
+
+    def _finish(self) -> None:
+        weights_integer = all(np.issubdtype(w.dtype, np.integer) for w in self._weights)
+        self._is_integer = bool(
+            np.issubdtype(self._unary.dtype, np.integer)
+            and self._smoothness.is_integer
+            and weights_integer
+            and _is_integral_number(self._lam)
+        )
+        self._lam = int(self._lam) if self._is_integer else float(self._lam)
+        self._frozen = True
+
+    @staticmethod
+    def _check_weights(array: np.ndarray, shape: tuple[int, ...], name: str) -> np.ndarray:
+        array = np.asarray(array)
+        if array.ndim == 0:
+            array = np.full(shape, array[()])
+        if array.shape != shape:
+            raise InputError(f"{name} weights must have shape {shape}, got {array.shape}")
+        if np.issubdtype(array.dtype, np.bool_) or not (
+            np.issubdtype(array.dtype, np.integer) or np.issubdtype(array.dtype, np.floating)
+        ):
+            raise InputError(f"{name} weights must be numeric, got dtype {array.dtype}")
+        if np.issubdtype(array.dtype, np.floating) and not np.all(np.isfinite(array)):
+            raise InputError(f"{name} weights must be finite")
+        if np.any(array < 0):
+            raise InputError(f"{name} weights must be >= 0")
+        dtype = np.int64 if np.issubdtype(array.dtype, np.integer) else np.float64
+        return _readonly(array.astype(dtype))
+
+    @classmethod
+    def _grid_weights(cls, weights, directions, height, width):
+        if weights is None:
+            given: dict[str, Any] = {}
+        elif isinstance(weights, Mapping):
+            unknown = set(weights) - set(DIRECTION_NAMES[: len(directions)])
+            if unknown:
+                raise InputError(
+                    f"unknown weight direction(s) {sorted(unknown)} for a "
+                    f"{4 if len(directions) == 2 else 8}-connected grid; valid: "
+                    f"{', '.join(DIRECTION_NAMES[: len(directions)])}"
+                )
+            given = dict(weights)
+        else:
+            weights = list(weights)
+            if len(weights) != len(directions):
+                raise InputError(
+                    f"expected {len(directions)} weight arrays (one per direction), got {len(weights)}"
+                )
+            given = dict(zip(DIRECTION_NAMES, weights))
+        arrays = []
+        for name, (dy, dx) in zip(DIRECTION_NAMES, directions):
+            shape = (height - dy, width - abs(dx))
+            if name in given and given[name] is not None:
+                arrays.append(cls._check_weights(given[name], shape, name))
+            else:
+                arrays.append(_readonly(np.ones(shape, dtype=np.int64)))
+        return tuple(arrays), bool(given)
+
+    @classmethod
+    def from_edges(
+        cls,
+        unary: np.ndarray,
+        edges: np.ndarray,
+        smoothness: Smoothness | str | np.ndarray = "potts",
+        lam: float = 1,
+        *,
+        edge_weights: np.ndarray | None = None,
+        label_values: np.ndarray | None = None,
+        info: Mapping[str, Any] | None = None,
+    ) -> Problem:
+        """A problem on a general graph.
+
+        Parameters
+        ----------
+        unary : array_like, shape (N, L)
+            Data costs of the ``N`` nodes.
+        edges : array_like of int, shape (E, 2)
+            Node index pairs; each unordered pair should appear once (a repeated pair simply
+            counts twice). Self-loops are rejected.
+        edge_weights : array_like, shape (E,), optional
+            ``w_pq >= 0`` per edge, default 1.
+        """
+        unary = np.asarray(unary)
+        if unary.ndim != 2:
+            raise InputError(f"graph data costs must have shape (N, L), got {unary.shape}")
+        self = cls.__new__(cls)
+        self._init_common(unary, smoothness, lam, label_values, info)
+        n_nodes = unary.shape[0]
+        edges = np.asarray(edges)
+        if edges.size == 0:
+            edges = np.zeros((0, 2), dtype=np.int64)
+        if edges.ndim != 2 or edges.shape[1] != 2:
+            raise InputError(f"edges must have shape (E, 2), got {edges.shape}")
+        if not np.issubdtype(edges.dtype, np.integer):
+            raise InputError(f"edges must hold integer node indices, got dtype {edges.dtype}")
+        edges = edges.astype(np.int64)
+        if edges.size and (edges.min() < 0 or edges.max() >= n_nodes):
+            raise InputError(f"edge node indices must lie in [0, {n_nodes - 1}]")
+        if np.any(edges[:, 0] == edges[:, 1]):
+            raise InputError("edges must not be self-loops")
+        if edge_weights is None:
+            weights = _readonly(np.ones(len(edges), dtype=np.int64))
+            weighted = False
+        else:
+            weights = cls._check_weights(edge_weights, (len(edges),), "edge")
+            weighted = True
+        self._shape = (n_nodes,)
+        self._neighborhood = None
+        self._directions = ()
+        self._weights = (weights,)
+        self._weighted = weighted
+        self._edge_cache = (_readonly(edges[:, 0]), _readonly(edges[:, 1]), weights)
+        self._finish()
+        return self
+
+    @classmethod
+    def from_networkx(
+        cls,
+        graph: Any,
+        unary: np.ndarray | None = None,
+        smoothness: Smoothness | str | np.ndarray = "potts",
+        lam: float = 1,
+        *,
+        unary_attr: str = "unary",
+        weight: str | None = "weight",
+        info: Mapping[str, Any] | None = None,
+    ) -> Problem:
+        """A problem on a networkx graph.
+
+        Nodes are numbered in ``list(graph.nodes)`` order (kept in ``info["nodes"]``). Data costs
+        come from ``unary`` (shape ``(N, L)`` in that order) or, if it is None, from each node's
+        ``unary_attr`` attribute. Edge weights come from the ``weight`` attribute (default 1 where
+        missing; ``weight=None`` ignores it).
+        """
+        nodes = list(graph.nodes)
+        index = {node: i for i, node in enumerate(nodes)}
+        if unary is None:
+            try:
+                unary = np.array([graph.nodes[node][unary_attr] for node in nodes])
+            except KeyError as exc:
+                raise InputError(f"node {exc.args[0]!r} has no {unary_attr!r} attribute") from None
+        edge_list = []
+        weights = []
+        for u, v, data in graph.edges(data=True):
+            if u == v:
+                raise InputError(f"self-loop at node {u!r}")
+            edge_list.append((index[u], index[v]))
+            weights.append(1 if weight is None else data.get(weight, 1))
+        meta = dict(info or {})
+        meta.setdefault("nodes", nodes)
+        return cls.from_edges(
+            unary,
+            np.array(edge_list, dtype=np.int64).reshape(-1, 2),
+            smoothness,
+            lam,
+            edge_weights=np.array(weights) if weights else None,
+            info=meta,
+        )
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if getattr(self, "_frozen", False):
+            raise AttributeError(f"Problem is immutable; cannot set {name!r}")
+        object.__setattr__(self, name, value)
+
+    # --- properties ---------------------------------------------------------------------
+    @property
+    def unary(self) -> np.ndarray:
+        """Data costs, read-only: ``(H, W, L)`` for grids, ``(N, L)`` for graphs."""
+        return self._unary
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Shape of a labelling: ``(H, W)`` for grids, ``(N,)`` for graphs."""
+        return self._shape
+
+    @property
+    def n_labels(self) -> int:
+        return int(self._unary.shape[-1])
+
+    @property
+    def n_nodes(self) -> int:
+        return int(np.prod(self._shape))
+
+    @property
+    def is_grid(self) -> bool:
+        return self._neighborhood is not None
+
+    @property
+    def neighborhood(self) -> int | None:
+        """4 or 8 for grids, None for general graphs."""
+        return self._neighborhood
+
+    @property
+    def directions(self) -> tuple[tuple[int, int], ...]:
+        """Grid edge offsets ``(dy, dx)``, one per weight array (empty for graphs)."""
+        return self._directions
+
+    @property
+    def weights(self) -> tuple[np.ndarray, ...]:
+        """Per-edge weights: one array per grid direction, or one ``(E,)`` array for graphs."""
+        return self._weights
+
+    @property
+    def is_weighted(self) -> bool:
+        """Whether per-edge weights were given (otherwise all are 1)."""
+        return self._weighted
+
+    @property
+    def smoothness(self) -> Smoothness:
+        return self._smoothness
+
+    @property
+    def lam(self) -> int | float:
+        """The smoothness weight ``lambda`` (``int`` for integer problems)."""
+        return self._lam
+
+    @property
+    def V(self) -> np.ndarray:
+        """The ``(L, L)`` smoothness table, read-only (int64 when integral)."""
+        return self._table
+
+    @property
+    def is_integer(self) -> bool:
+        """Whether every energy of this problem is an exact integer."""
+        return self._is_integer
+
+    @property
+    def dtype(self) -> np.dtype:
+        """The exact working type of energies: int64 for integer problems, else float64."""
+        return np.dtype(np.int64 if self._is_integer else np.float64)
+
+    @property
+    def is_semimetric(self) -> bool:
+        """``V(a, b) = V(b, a) >= 0`` and ``V(a, b) = 0`` iff ``a = b``."""
+        return _table_is_semimetric(self._table)
+
+    @property
+    def is_metric(self) -> bool:
+        """A semimetric that also satisfies the triangle inequality."""
+        return _table_is_metric(self._table)
+
+    @property
+    def n_edges(self) -> int:
+        return int(sum(w.size for w in self._weights))
+
+    # --- derived structures -------------------------------------------------------------
+    def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """All edges as flat node indices ``(i, j, w)``, read-only and cached.
+
+        For grids, node ``y * W + x`` is pixel ``(y, x)``; edges are listed direction by
+        direction in :attr:`directions` order, row-major within a direction.
+        """
+        if self._edge_cache is None:
+            height, width = self._shape
+            index = np.arange(height * width, dtype=np.int64).reshape(height, width)
+            src, dst, wts = [], [], []
+            for offset, weight in zip(self._directions, self._weights):
+                s, d = grid_edge_slices(offset, height, width)
+                src.append(index[s].ravel())
+                dst.append(index[d].ravel())
+                wts.append(weight.ravel())
+            dtype = np.result_type(*[w.dtype for w in wts])
+            cache = (
+                _readonly(np.concatenate(src)),
+                _readonly(np.concatenate(dst)),
+                _readonly(np.concatenate(wts).astype(dtype)),
+            )
+            object.__setattr__(self, "_edge_cache", cache)  # a cache, not a change of value
+        return self._edge_cache
+
+    def unary_flat(self) -> np.ndarray:
+        """Data costs as ``(N, L)`` (a read-only view)."""
+        return self._unary.reshape(self.n_nodes, self.n_labels)
+
+    def to_disparity(self, labels: np.ndarray) -> np.ndarray:
+        """Map a labelling to :attr:`label_values` (disparities in pixels), as float64."""
+        labels = check_labels(self, labels)
+        return self.label_values[labels]
+
+    def with_lam(self, lam: float) -> Problem:
+        """The same problem with another ``lambda`` (a new object; data shared read-only)."""
+        new = object.__new__(Problem)
+        for name in Problem.__slots__:
+            if name != "_frozen":
+                object.__setattr__(new, name, getattr(self, name))
+        new.info = dict(self.info)
+        if isinstance(lam, (bool, np.bool_)) or not np.isscalar(lam) or not np.isfinite(lam) or lam < 0:
+            raise InputError(f"lambda must be a finite number >= 0, got {lam!r}")
+        new._lam = lam
+        new._finish()
+        return new
+
+    def describe(self) -> dict[str, Any]:
+        """A JSON-serialisable summary (no arrays): sizes, smoothness, lambda, provenance."""
+        return {
+            "shape": list(self._shape),
+            "n_labels": self.n_labels,
+            "neighborhood": self._neighborhood,
+            "n_edges": self.n_edges,
+            "smoothness": self._smoothness.describe(),
+            "lambda": self._lam,
+            "weighted": self._weighted,
+            "integer": self._is_integer,
+            "unary_dtype": str(self._unary.dtype),
+            "info": {k: v for k, v in self.info.items() if k != "nodes"},
+        }
+
+    def __repr__(self) -> str:
+        kind = f"grid {self._shape[0]}x{self._shape[1]}, {self._neighborhood}-connected" if self.is_grid else f"graph of {self._shape[0]} nodes, {self.n_edges} edges"
+        return (
+            f"Problem({kind}, {self.n_labels} labels, V={self._smoothness.describe()}, "
+            f"lambda={self._lam}{', weighted' if self._weighted else ''})"
+        )
+
+
+def check_labels(problem: Problem, labels: np.ndarray) -> np.ndarray:
+    """Validate a labelling and return it as an int64 array (a copy is never modified).
+
+    Raises :class:`InputError` for a wrong shape, non-integer values or labels out of range.
+    """
+    arr = np.asarray(labels)
+    if arr.shape != problem.shape:
+        raise InputError(f"labels must have shape {problem.shape}, got {arr.shape}")
+    if np.issubdtype(arr.dtype, np.integer):
+        arr = arr.astype(np.int64, copy=False)
+    elif np.issubdtype(arr.dtype, np.floating) and np.all(np.isfinite(arr)) and np.all(arr == np.round(arr)):
+        arr = arr.astype(np.int64)
+    else:
+        raise InputError(f"labels must be integers, got dtype {arr.dtype}")
+    if arr.size and (arr.min() < 0 or arr.max() >= problem.n_labels):
+        raise InputError(
+            f"labels must lie in [0, {problem.n_labels - 1}], got range [{arr.min()}, {arr.max()}]"
+        )
+    return arr
+
+
+def _as_number(value: Any, integer: bool) -> int | float:
+    return int(value) if integer else float(value)
+
+
+def evaluate(problem: Problem, labels: np.ndarray) -> EnergyTerms:
+    """The energy of ``labels`` under ``problem``: data, smoothness and total.
+
+    This is the one evaluator of the library: every energy a solver reports is computed here.
+
+    Parameters
+    ----------
+    problem : Problem
+    labels : array_like of int
+        A labelling of shape ``problem.shape`` with values in ``[0, L)``.
+
+    Returns
+    -------
+    EnergyTerms
+        ``data = sum_p D_p(l_p)``, ``smoothness = lambda * sum_pq w_pq V(l_p, l_q)`` and their
+        sum. Exact Python ints for integer problems (int64 accumulation), floats (float64
+        accumulation) otherwise.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from energy_stereo import Problem, Smoothness, evaluate
+    >>> p = Problem(np.zeros((2, 2, 3), dtype=np.int32), Smoothness.linear(), lam=3)
+    >>> evaluate(p, np.array([[0, 2], [0, 0]])).total  # two edges with |0 - 2| = 2
+    12
+    """
+    labels = check_labels(problem, labels)
+    integer = problem.is_integer
+    acc = np.int64 if integer else np.float64
+    unary = problem.unary
+    data = np.take_along_axis(unary, labels[..., None], axis=-1).sum(dtype=acc)
+    table = problem.V
+    smooth = acc(0)
+    if problem.is_grid:
+        height, width = problem.shape
+        for offset, weight in zip(problem.directions, problem.weights):
+            s, d = grid_edge_slices(offset, height, width)
+            pair = table[labels[s], labels[d]]
+            smooth += (weight * pair).sum(dtype=acc)
+    else:
+        src, dst, weight = problem.edges()
+        smooth += (weight * table[labels[src], labels[dst]]).sum(dtype=acc)
+    smoothness = problem.lam * _as_number(smooth, integer)
+    data_value = _as_number(data, integer)
+    return EnergyTerms(data_value, smoothness, data_value + smoothness)

@@ -1,0 +1,226 @@
+"""Synthetic stereo scenes with exact ground truth and occlusion masks (the built-in demo data).
+
+A scene is a stack of layers (a background plane and foreground shapes), each with a disparity
+plane ``d(x, y) = a x + b y + c`` over its support in the left view and a texture attached to
+its surface. Both views are rendered by exact inverse mapping: right pixel ``(x_r, y)`` sees
+layer ``k`` at the left position ``x = (x_r + b y + c) / (1 - a)``; the nearest (largest
+disparity) layer wins. So ground truth is exact, in both views, and so are the occlusion masks.
+
+* :func:`random_dot_stereogram`: fronto-parallel layers at integer disparities with a binary
+  random-dot texture (Julesz's stimulus): every visible pixel matches exactly.
+* :func:`planar_scene`: slanted textured planes with sub-pixel disparities and a smooth colour
+  texture, closer to real images.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from .data import Scene, compute_masks
+from .errors import InputError
+
+__all__ = ["Layer", "planar_scene", "random_dot_stereogram", "render_scene"]
+
+
+@dataclass(frozen=True)
+class Layer:
+    """One surface: support in the left view, disparity plane and texture.
+
+    Attributes
+    ----------
+    support : ndarray of bool, (H, W), or None
+        Where the layer exists in left-view coordinates (sampled at the nearest pixel); None
+        for an unbounded background plane, which is seen everywhere nothing nearer is.
+    plane : (a, b, c)
+        Disparity ``a x + b y + c`` in pixels.
+    texture : ndarray, (H, W_t, C)
+        Colour as a function of the left-view surface coordinates ``(y, x + margin)``.
+    """
+
+    support: np.ndarray | None
+    plane: tuple[float, float, float]
+    texture: np.ndarray
+
+
+def _sample(texture: np.ndarray, ys: np.ndarray, xs: np.ndarray, order: int, margin: int) -> np.ndarray:
+    channels = texture.shape[2]
+    out = np.empty((*ys.shape, channels), dtype=np.float64)
+    for c in range(channels):
+        out[..., c] = ndimage.map_coordinates(
+            texture[:, :, c], [ys, xs + margin], order=order, mode="reflect"
+        )
+    return out
+
+
+def _inside(support: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    height, width = support.shape
+    col = np.floor(xs + 0.5).astype(np.int64)
+    ok = (col >= 0) & (col < width)
+    result = np.zeros(xs.shape, dtype=bool)
+    result[ok] = support[ys[ok], col[ok]]
+    return result
+
+
+def render_scene(
+    layers: list[Layer], shape: tuple[int, int], *, name: str = "synthetic", order: int = 3, margin: int = 0, n_labels: int = 0
+) -> Scene:
+    """Render the left and right views, both ground truths and exact masks of ``layers``.
+
+    Layers must cover every left pixel (put an unbounded background layer first). Returns a
+    :class:`~energy_stereo.data.Scene` with uint8 images and ``mask_source="exact"``.
+    """
+    if not layers:
+        raise InputError("a scene needs at least one layer")
+    height, width = shape
+    ys, xs = np.indices((height, width)).astype(np.float64)
+    yi = ys.astype(np.int64)
+
+    def view(right: bool):
+        best_d = np.full((height, width), -np.inf)
+        best_k = np.full((height, width), -1, dtype=np.int64)
+        best_x = np.zeros((height, width))
+        for k, layer in enumerate(layers):
+            a, b, c = layer.plane
+            lx = (xs + b * ys + c) / (1.0 - a) if right else xs
+            d = a * lx + b * ys + c
+            covered = np.ones(lx.shape, bool) if layer.support is None else _inside(layer.support, lx, yi)
+            closer = covered & (d > best_d)
+            best_d[closer], best_k[closer], best_x[closer] = d[closer], k, lx[closer]
+        if np.any(best_k < 0):
+            raise InputError("the layers leave some left pixels uncovered; add a background layer")
+        return best_d, best_k, best_x
+
+    gt_left, k_left, _ = view(False)
+    gt_right, k_right, x_right = view(True)
+    images = []
+    for disp, owner, lx in ((gt_left, k_left, xs), (gt_right, k_right, x_right)):
+        img = np.zeros((height, width, layers[0].texture.shape[2]))
+        for k, layer in enumerate(layers):
+            sel = owner == k
+            if sel.any():
+                img[sel] = _sample(layer.texture, ys[sel], lx[sel], order, margin)
+        images.append(np.clip(np.rint(img), 0, 255).astype(np.uint8))
+    # exact occlusion: the left pixel's surface point is not the one the right view sees there
+    land = xs - gt_left
+    col = np.floor(land + 0.5).astype(np.int64)
+    inside = (col >= 0) & (col < width)
+    visible = np.zeros((height, width), dtype=bool)
+    visible[inside] = k_right[yi[inside], col[inside]] == k_left[inside]
+    gt_right = np.where(k_right >= 0, gt_right, np.nan).astype(np.float32)
+    masks = compute_masks(gt_left.astype(np.float32), occluded=~visible)
+    left, right = (im[:, :, 0] if im.shape[2] == 1 else im for im in images)
+    return Scene(
+        name=name, left=left, right=right, gt=gt_left.astype(np.float32), gt_right=gt_right,
+        masks=masks, n_labels=n_labels or int(np.ceil(np.nanmax(gt_left))) + 1, mask_source="exact",
+    )
+
+
+def _shapes(rng: np.random.Generator, height: int, width: int, count: int) -> list[np.ndarray]:
+    """Random rectangles and discs (supports of the foreground layers)."""
+    ys, xs = np.indices((height, width))
+    out = []
+    for i in range(count):
+        cy, cx = rng.uniform(0.2, 0.8) * height, rng.uniform(0.2, 0.8) * width
+        ry, rx = rng.uniform(0.1, 0.25) * height, rng.uniform(0.1, 0.25) * width
+        if i % 2 == 0:
+            out.append((np.abs(ys - cy) <= ry) & (np.abs(xs - cx) <= rx))
+        else:
+            out.append(((ys - cy) / ry) ** 2 + ((xs - cx) / rx) ** 2 <= 1.0)
+    return out
+
+
+def random_dot_stereogram(
+    shape: tuple[int, int] = (96, 128),
+    *,
+    n_labels: int = 16,
+    n_shapes: int = 3,
+    density: float = 0.5,
+    seed: int = 0,
+) -> Scene:
+    """A random-dot stereogram: flat layers at integer disparities in ``[0, n_labels)``.
+
+    Parameters
+    ----------
+    shape : (H, W)
+    n_labels : int
+        Disparity labels; the background sits at 1, shapes at distinct larger disparities.
+    n_shapes : int
+        Foreground rectangles and discs, nearer ones drawn later.
+    density : float
+        Fraction of white dots.
+    seed : int
+        The scene is a function of its arguments.
+    """
+    height, width = shape
+    if n_labels < n_shapes + 2:
+        raise InputError(f"n_labels={n_labels} is too small for {n_shapes} shapes")
+    rng = np.random.default_rng(seed)
+    margin = n_labels + 2
+    disparities = np.sort(rng.choice(np.arange(2, n_labels), size=n_shapes, replace=False))
+
+    def dots() -> np.ndarray:
+        return (rng.random((height, width + 2 * margin, 1)) < density) * 255.0
+
+    layers = [Layer(None, (0.0, 0.0, 1.0), dots())]
+    for support, d in zip(_shapes(rng, height, width, n_shapes), disparities):
+        layers.append(Layer(support, (0.0, 0.0, float(d)), dots()))
+    return render_scene(layers, shape, name=f"random-dots-{seed}", order=0, margin=margin, n_labels=n_labels)
+
+
+def _smooth_texture(rng: np.random.Generator, height: int, width: int, channels: int) -> np.ndarray:
+    """Band-limited colour noise (fine detail plus coarse blobs), values in [0, 255]."""
+    fine = ndimage.gaussian_filter(rng.random((height, width, channels)), sigma=(0.9, 0.9, 0))
+    coarse = ndimage.gaussian_filter(rng.random((height, width, channels)), sigma=(6, 6, 0))
+    tex = 0.6 * (fine - fine.mean()) / (fine.std() + 1e-12) + 0.4 * (coarse - coarse.mean()) / (coarse.std() + 1e-12)
+    base = rng.uniform(70, 180, size=channels)
+    return np.clip(base + 45.0 * tex, 0, 255)
+
+
+def planar_scene(
+    shape: tuple[int, int] = (120, 160),
+    *,
+    n_labels: int = 24,
+    n_shapes: int = 3,
+    slant: float = 0.04,
+    colour: bool = True,
+    seed: int = 0,
+) -> Scene:
+    """Textured, slanted planes with sub-pixel disparities in ``[0, n_labels - 1]``.
+
+    Parameters
+    ----------
+    shape : (H, W)
+    n_labels : int
+        Integer labels that cover the ground truth (max disparity ``n_labels - 1``).
+    n_shapes : int
+        Foreground planar patches (rectangles and discs).
+    slant : float
+        Largest disparity gradient (pixels per pixel) of a plane.
+    colour : bool
+        RGB (default) or grey images.
+    seed : int
+    """
+    height, width = shape
+    rng = np.random.default_rng(seed)
+    channels = 3 if colour else 1
+    margin = n_labels + 4
+    top = n_labels - 1.5
+
+    def plane(lo: float, hi: float) -> tuple[float, float, float]:
+        a, b = rng.uniform(-slant, slant, size=2)
+        centre = rng.uniform(lo, hi)
+        c = centre - a * width / 2 - b * height / 2
+        # keep the plane inside [lo, hi] over the image
+        corners = [a * x + b * y + c for x in (0, width - 1) for y in (0, height - 1)]
+        shift = max(0.0, lo - min(corners)) - max(0.0, max(corners) - hi)
+        return float(a), float(b), float(c + shift)
+
+    texture = lambda: _smooth_texture(rng, height, width + 2 * margin, channels)  # noqa: E731
+    layers = [Layer(None, plane(1.0, 0.3 * top), texture())]
+    levels = np.linspace(0.35 * top, top, n_shapes + 1)
+    for i, support in enumerate(_shapes(rng, height, width, n_shapes)):
+        layers.append(Layer(support, plane(levels[i], levels[i + 1]), texture()))
+    return render_scene(layers, shape, name=f"planes-{seed}", order=3, margin=margin, n_labels=n_labels)

@@ -1,0 +1,444 @@
+"""The front door of the solvers: registry, run context and the one result type.
+
+A solver is a function ``fn(problem, labels, run, **options) -> Outcome`` registered by name
+with :func:`register`. Its keyword-only parameters are its options (with defaults); ``labels``
+is the validated initial labelling (or None for solvers that take none) and ``run`` a
+:class:`Run` that records the history, enforces the limits and calls the user's callback.
+:func:`solve` validates everything before a solver starts and recomputes every energy with
+:func:`energy_stereo.evaluate`.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import logging
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from energy_stereo import __version__
+from energy_stereo.energy import EnergyTerms, Problem, check_labels, evaluate
+from energy_stereo.errors import InputError, OptionError
+
+__all__ = [
+    "STATUSES",
+    "HistoryPoint",
+    "IterationInfo",
+    "Outcome",
+    "Run",
+    "SolveResult",
+    "SolverSpec",
+    "available",
+    "get_solver",
+    "register",
+    "solve",
+]
+
+logger = logging.getLogger("solvers")
+
+#: The ways a run can end.
+STATUSES = ("converged", "max_iter", "time_limit", "stopped", "done")
+
+
+@dataclass(frozen=True)
+class HistoryPoint:
+    """One point of a run's progress: after ``iteration`` steps, at ``seconds``."""
+
+    iteration: int
+    seconds: float
+    energy: int | float
+    bound: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"iteration": self.iteration, "seconds": self.seconds, "energy": self.energy, "bound": self.bound}
+
+
+@dataclass(frozen=True)
+class IterationInfo:
+    """What a callback receives after each step (``labels`` is a read-only copy)."""
+
+    method: str
+    iteration: int
+    seconds: float
+    energy: EnergyTerms
+    bound: float | None
+    labels: np.ndarray
+
+
+@dataclass
+class Outcome:
+    """What a solver function returns to :func:`solve`."""
+
+    labels: np.ndarray
+    status: str = "done"
+    message: str = ""
+    lower_bound: float | None = None
+    iterations: int = 0
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+def _versions() -> dict[str, str]:
+    import numba
+    import scipy
+
+    return {
+        "energy_stereo": __version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "numba": numba.__version__,
+    }
+
+
+def _plain(value: Any) -> Any:
+    """Make options and info JSON-serialisable."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating,)):
+        return float(value)
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if callable(value):
+        return getattr(value, "__name__", repr(value))
+    return value
+
+
+@dataclass
+class SolveResult:
+    """The result of :func:`solve`: a plain, serialisable record.
+
+    Attributes
+    ----------
+    method : str
+    labels : ndarray of int64
+        The labelling found, shape ``problem.shape``.
+    energy : EnergyTerms
+        Its energy, recomputed by :func:`energy_stereo.evaluate`.
+    lower_bound : float or None
+        A certified lower bound on the minimum energy where the method provides one.
+    iterations : int
+        Outer iterations (sweeps, cycles, ...) performed.
+    seconds : float
+        Wall time of the solver.
+    status : str
+        One of :data:`STATUSES`: ``converged`` (a fixed point or optimality), ``max_iter``,
+        ``time_limit``, ``stopped`` (by the callback) or ``done`` (a one-shot method).
+    message : str
+        Human-readable notes (e.g. what the method ignores).
+    options : dict
+        All options the solver ran with, defaults included.
+    history : list of HistoryPoint
+        ``(iteration, seconds, energy, bound)`` after every step; entry 0 is the start.
+    info : dict
+        Method-specific extras.
+    problem : dict
+        The problem's :meth:`~energy_stereo.Problem.describe`.
+    versions : dict
+    """
+
+    method: str
+    labels: np.ndarray
+    energy: EnergyTerms
+    lower_bound: float | None
+    iterations: int
+    seconds: float
+    status: str
+    message: str
+    options: dict[str, Any]
+    history: list[HistoryPoint]
+    info: dict[str, Any] = field(default_factory=dict)
+    problem: dict[str, Any] = field(default_factory=dict)
+    versions: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def gap(self) -> float | None:
+        """``energy / lower_bound - 1`` where a positive bound exists."""
+        if self.lower_bound is None or self.lower_bound <= 0:
+            return None
+        return float(self.energy.total) / float(self.lower_bound) - 1.0
+
+    def to_dict(self, *, include_labels: bool = True) -> dict[str, Any]:
+        """A JSON-serialisable dict; labels as nested lists (``include_labels=False`` omits them)."""
+        out = {
+            "method": self.method,
+            "energy": self.energy.to_dict(),
+            "lower_bound": self.lower_bound,
+            "iterations": self.iterations,
+            "seconds": self.seconds,
+            "status": self.status,
+            "message": self.message,
+            "options": _plain(self.options),
+            "history": [h.to_dict() for h in self.history],
+            "info": _plain(self.info),
+            "problem": _plain(self.problem),
+            "versions": self.versions,
+        }
+        if include_labels:
+            out["labels"] = self.labels.tolist()
+        return out
+
+    def to_json(self, **kwargs: Any) -> str:
+        return json.dumps(self.to_dict(**kwargs))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> SolveResult:
+        """Rebuild a result from :meth:`to_dict` output (labels required)."""
+        return cls(
+            method=data["method"],
+            labels=np.asarray(data["labels"], dtype=np.int64),
+            energy=EnergyTerms(**data["energy"]),
+            lower_bound=data["lower_bound"],
+            iterations=data["iterations"],
+            seconds=data["seconds"],
+            status=data["status"],
+            message=data["message"],
+            options=data["options"],
+            history=[HistoryPoint(**h) for h in data["history"]],
+            info=data.get("info", {}),
+            problem=data.get("problem", {}),
+            versions=data.get("versions", {}),
+        )
+
+
+class Run:
+    """The context a solver runs in: limits, history, callback.
+
+    Solvers call :meth:`record` after every step with the current labelling; it evaluates the
+    energy (the one evaluator), appends to the history, calls the callback and returns True
+    when the solver must stop (time limit reached or callback raised ``StopIteration``).
+    """
+
+    def __init__(
+        self,
+        problem: Problem,
+        method: str,
+        *,
+        max_iter: int | None,
+        time_limit: float | None,
+        callback: Callable[[IterationInfo], Any] | None,
+    ) -> None:
+        self.problem = problem
+        self.method = method
+        self.max_iter = max_iter
+        self.time_limit = time_limit
+        self.callback = callback
+        self.history: list[HistoryPoint] = []
+        self.stop_status: str | None = None
+        self.last_energy: EnergyTerms | None = None
+        self._start = time.perf_counter()
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self._start
+
+    def out_of_time(self) -> bool:
+        """True (and remembered as the status) once the time limit has passed."""
+        if self.time_limit is not None and self.elapsed() >= self.time_limit:
+            self.stop_status = self.stop_status or "time_limit"
+            return True
+        return False
+
+    def iterations(self, default: int) -> int:
+        """The iteration budget: ``max_iter`` where given, else the solver's default."""
+        return default if self.max_iter is None else self.max_iter
+
+    def record(self, iteration: int, labels: np.ndarray, *, bound: float | None = None) -> bool:
+        """Log a step; return True when the solver must stop now."""
+        energy = evaluate(self.problem, labels)
+        self.last_energy = energy
+        seconds = self.elapsed()
+        self.history.append(HistoryPoint(iteration, seconds, energy.total, bound))
+        logger.debug("%s iteration %d: energy %s bound %s (%.3fs)", self.method, iteration, energy.total, bound, seconds)
+        if self.callback is not None:
+            view = np.array(labels, dtype=np.int64)
+            view.setflags(write=False)
+            try:
+                self.callback(IterationInfo(self.method, iteration, seconds, energy, bound, view))
+            except StopIteration:
+                self.stop_status = "stopped"
+                return True
+        return self.out_of_time()
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    """A registered solver: its function, options with defaults, and what it claims."""
+
+    name: str
+    function: Callable[..., Outcome]
+    options: dict[str, Any]
+    init: str | None
+    summary: str
+    exact: str | None = None
+    grid_only: bool = False
+
+    @property
+    def takes_init(self) -> bool:
+        return self.init is not None
+
+
+_REGISTRY: dict[str, SolverSpec] = {}
+
+
+def _options_of(function: Callable[..., Any]) -> dict[str, Any]:
+    params = inspect.signature(function).parameters.values()
+    return {p.name: p.default for p in params if p.kind is inspect.Parameter.KEYWORD_ONLY}
+
+
+def register(
+    name: str,
+    *,
+    init: str | None = "wta",
+    exact: str | None = None,
+    grid_only: bool = False,
+) -> Callable[[Callable[..., Outcome]], Callable[..., Outcome]]:
+    """Register a solver function under ``name``.
+
+    Parameters
+    ----------
+    init : {"wta", "zeros"} or None
+        Default initial labelling; None for methods that take no initial labelling.
+    exact : str, optional
+        What the method solves exactly, for the conformance tests: ``"global"`` (the minimum
+        energy), ``"chain"`` (each horizontal scanline's chain energy) or None.
+    grid_only : bool
+        The method needs a grid problem.
+    """
+
+    def decorator(function: Callable[..., Outcome]) -> Callable[..., Outcome]:
+        doc = inspect.getdoc(function) or ""
+        _REGISTRY[name] = SolverSpec(
+            name, function, _options_of(function), init, doc.split("\n", 1)[0], exact, grid_only
+        )
+        return function
+
+    return decorator
+
+
+def available() -> list[str]:
+    """Names of the registered methods."""
+    return sorted(_REGISTRY)
+
+
+def get_solver(method: str) -> SolverSpec:
+    """The :class:`SolverSpec` of a registered method (error lists the valid ones)."""
+    if method not in _REGISTRY:
+        raise OptionError(f"unknown method {method!r}; available: {', '.join(available())}")
+    return _REGISTRY[method]
+
+
+def initial_labels(problem: Problem, init: Any) -> np.ndarray:
+    """Resolve ``init``: ``"zeros"``, ``"wta"`` or an array (validated, copied)."""
+    if isinstance(init, str):
+        if init == "zeros":
+            return np.zeros(problem.shape, dtype=np.int64)
+        if init == "wta":
+            return np.argmin(problem.unary, axis=-1).astype(np.int64)
+        raise OptionError(f"unknown init {init!r}; use 'zeros', 'wta' or a labelling array")
+    return np.array(check_labels(problem, init), dtype=np.int64, copy=True)
+
+
+def solve(
+    problem: Problem,
+    method: str | Callable[..., Outcome] = "expansion",
+    *,
+    init: str | np.ndarray | None = None,
+    max_iter: int | None = None,
+    time_limit: float | None = None,
+    callback: Callable[[IterationInfo], Any] | None = None,
+    **options: Any,
+) -> SolveResult:
+    """Minimise ``problem``'s energy with ``method``.
+
+    Parameters
+    ----------
+    problem : energy_stereo.Problem
+    method : str or callable
+        A registered method (see :func:`available`) or a solver function with the registered
+        signature ``fn(problem, labels, run, **options) -> Outcome``.
+    init : {"zeros", "wta"} or array_like, optional
+        Initial labelling for iterative methods (default per method). Never modified.
+    max_iter : int, optional
+        Maximum outer iterations (sweeps, cycles); default per method.
+    time_limit : float, optional
+        Seconds after which the method stops at the end of its current step.
+    callback : callable, optional
+        Called with an :class:`IterationInfo` after every step; raising ``StopIteration`` stops
+        the run (status ``"stopped"``).
+    **options
+        Method options; an unknown one is an error that lists the valid ones.
+
+    Returns
+    -------
+    SolveResult
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from energy_stereo import Problem, Smoothness
+    >>> from solvers import solve
+    >>> unary = np.array([[[0, 9], [5, 4], [0, 9]]])
+    >>> result = solve(Problem(unary, Smoothness.potts(), lam=3), "dp")
+    >>> result.labels.tolist(), result.energy.total
+    ([[0, 0, 0]], 5)
+    """
+    if not isinstance(problem, Problem):
+        raise InputError(f"solve() needs an energy_stereo.Problem, got {type(problem).__name__}")
+    if callable(method):
+        spec = SolverSpec(
+            getattr(method, "__name__", "custom"), method, _options_of(method), "wta",
+            (inspect.getdoc(method) or "").split("\n", 1)[0],
+        )
+    else:
+        spec = get_solver(method)
+    unknown = sorted(set(options) - set(spec.options))
+    if unknown:
+        valid = ", ".join(sorted(spec.options)) or "none"
+        raise OptionError(f"unknown option(s) {', '.join(unknown)} for method {spec.name!r}; valid: {valid}")
+    if spec.grid_only and not problem.is_grid:
+        raise InputError(f"method {spec.name!r} needs a grid problem, got a general graph")
+    if max_iter is not None and (isinstance(max_iter, bool) or int(max_iter) != max_iter or max_iter < 0):
+        raise OptionError(f"max_iter must be an integer >= 0, got {max_iter!r}")
+    if time_limit is not None and not (time_limit >= 0):
+        raise OptionError(f"time_limit must be >= 0 seconds, got {time_limit!r}")
+    if spec.takes_init:
+        labels = initial_labels(problem, spec.init if init is None else init)
+    elif init is not None:
+        raise OptionError(f"method {spec.name!r} takes no initial labelling")
+    else:
+        labels = None
+    merged = {**spec.options, **options}
+    run = Run(problem, spec.name, max_iter=max_iter, time_limit=time_limit, callback=callback)
+    outcome = spec.function(problem, labels, run, **merged)
+    seconds = run.elapsed()
+    final = check_labels(problem, outcome.labels).astype(np.int64, copy=True)
+    energy = evaluate(problem, final)
+    status = run.stop_status or outcome.status
+    if status not in STATUSES:
+        raise RuntimeError(f"solver {spec.name!r} returned an unknown status {status!r}")
+    if not run.history or run.history[-1].energy != energy.total:
+        run.history.append(HistoryPoint(outcome.iterations, seconds, energy.total, outcome.lower_bound))
+    return SolveResult(
+        method=spec.name,
+        labels=final,
+        energy=energy,
+        lower_bound=None if outcome.lower_bound is None else float(outcome.lower_bound),
+        iterations=int(outcome.iterations),
+        seconds=seconds,
+        status=status,
+        message=outcome.message,
+        options={"init": init if isinstance(init, (str, type(None))) else "array",
+                 "max_iter": max_iter, "time_limit": time_limit, **merged},
+        history=run.history,
+        info=outcome.info,
+        problem=problem.describe(),
+        versions=_versions(),
+    )

@@ -1,0 +1,42 @@
+"""Scanline dynamic programming: the exact minimum of every horizontal scanline's chain."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._base import Outcome, Run, register
+from ._chain import dp_scanlines, kernel_args
+
+
+@register("dp", init=None, exact="chain", grid_only=True)
+def scanline_dp(problem, labels, run: Run) -> Outcome:
+    """Scanline dynamic programming (Viterbi on each row), exact for each row's chain energy.
+
+    Each row ``y`` is solved independently and exactly: ``min sum_x D(x, l_x) + lambda
+    sum_x w_x V(l_x, l_{x+1})`` over its horizontal edges. Vertical (and diagonal) edges are
+    ignored when choosing labels, which gives the familiar horizontal streaks; they are still
+    counted in the reported energy. Cost O(W L) per row for Potts, linear, truncated linear,
+    quadratic and truncated quadratic (distance transforms), O(W L^2) for a table. Rows run in
+    parallel on all cores.
+
+    References
+    ----------
+    Y. Ohta and T. Kanade, "Stereo by intra- and inter-scanline search using dynamic
+    programming", IEEE TPAMI 7(2), 1985. A. F. Bobick and S. S. Intille, "Large occlusion
+    stereo", IJCV 33(3), 1999. The O(L) transforms: Felzenszwalb and Huttenlocher, IJCV 2006.
+    """
+    kind, trunc, table = kernel_args(problem)
+    dtype = problem.dtype
+    unary = np.ascontiguousarray(problem.unary, dtype=dtype)
+    cost = np.ascontiguousarray(problem.weights[0] * problem.lam, dtype=dtype)
+    out = np.empty(problem.shape, dtype=np.int64)
+    dp_scanlines(unary, cost, kind, trunc, table, out)
+    run.record(1, out)
+    ignored = "vertical" if problem.neighborhood == 4 else "vertical and diagonal"
+    return Outcome(
+        out,
+        status="done",
+        iterations=1,
+        message=f"exact per horizontal scanline; {ignored} edges are ignored by the optimisation "
+        "(counted in the energy)",
+    )

@@ -1,0 +1,133 @@
+"""Iterated conditional modes: greedy label changes, one node at a time."""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from energy_stereo.errors import OptionError
+
+from ._base import Outcome, Run, register
+from ._graph import adjacency
+
+SCHEDULES = ("sequential", "checkerboard")
+
+
+@nb.njit(cache=True)
+def _best_label(p, unary, indptr, nbr, cost, first, table, labels):  # pragma: no cover - compiled
+    """The label minimising node ``p``'s local energy; the current one unless strictly beaten."""
+    current = labels[p]
+    best_label = current
+    best = unary[p, current]
+    for e in range(indptr[p], indptr[p + 1]):
+        q = labels[nbr[e]]
+        best += cost[e] * (table[current, q] if first[e] else table[q, current])
+    for l in range(unary.shape[1]):
+        if l == current:
+            continue
+        val = unary[p, l]
+        for e in range(indptr[p], indptr[p + 1]):
+            q = labels[nbr[e]]
+            val += cost[e] * (table[l, q] if first[e] else table[q, l])
+        if val < best:
+            best = val
+            best_label = l
+    return best_label
+
+
+@nb.njit(cache=True)
+def _sequential_sweep(unary, indptr, nbr, cost, first, table, labels):  # pragma: no cover
+    """One raster-order sweep over all nodes; returns the number of changed labels."""
+    changed = 0
+    for p in range(unary.shape[0]):
+        new = _best_label(p, unary, indptr, nbr, cost, first, table, labels)
+        if new != labels[p]:
+            labels[p] = new
+            changed += 1
+    return changed
+
+
+@nb.njit(cache=True, parallel=True)
+def _independent_sweep(unary, indptr, nbr, cost, first, table, labels, nodes):  # pragma: no cover
+    """Update an independent set of nodes at once (in parallel); returns the changes."""
+    new = np.empty(nodes.shape[0], dtype=labels.dtype)
+    for i in nb.prange(nodes.shape[0]):
+        new[i] = _best_label(nodes[i], unary, indptr, nbr, cost, first, table, labels)
+    changed = 0
+    for i in range(nodes.shape[0]):
+        if new[i] != labels[nodes[i]]:
+            labels[nodes[i]] = new[i]
+            changed += 1
+    return changed
+
+
+def _colour_classes(problem) -> list[np.ndarray]:
+    """Independent sets covering a grid: 2 colours (4-connected) or 4 (8-connected)."""
+    yy, xx = np.indices(problem.shape)
+    if problem.neighborhood == 4:
+        colour = (yy + xx) % 2
+    else:
+        colour = 2 * (yy % 2) + xx % 2
+    flat = colour.ravel()
+    return [np.flatnonzero(flat == c).astype(np.int64) for c in range(flat.max() + 1)]
+
+
+@register("icm", init="wta")
+def iterated_conditional_modes(
+    problem, labels, run: Run, *, schedule: str = "sequential"
+) -> Outcome:
+    """Iterated conditional modes (Besag 1986): each node takes its best label given its neighbours.
+
+    Every change strictly lowers the energy, so the energy never increases and the method stops
+    at a local minimum with respect to single-node changes (status ``converged``) or after
+    ``max_iter`` sweeps (default 100).
+
+    Parameters
+    ----------
+    schedule : {"sequential", "checkerboard"}
+        ``sequential`` visits the nodes in raster order (the classic algorithm, any graph).
+        ``checkerboard`` updates every node of one colour at once, vectorised: the two colours of
+        a 4-connected grid (four on an 8-connected one) are independent sets, so each half-sweep
+        is exact coordinate descent too. Grids only.
+
+    References
+    ----------
+    J. Besag, "On the Statistical Analysis of Dirty Pictures", J. Royal Statistical Society B
+    48(3), 1986.
+    """
+    if schedule not in SCHEDULES:
+        raise OptionError(f"unknown ICM schedule {schedule!r}; valid: {', '.join(SCHEDULES)}")
+    if schedule == "checkerboard" and not problem.is_grid:
+        raise OptionError("the checkerboard schedule needs a grid problem; use schedule='sequential'")
+    dtype = problem.dtype
+    labels = labels.copy()
+    flat = labels.reshape(-1)
+    max_sweeps = run.iterations(100)
+    if run.record(0, labels):
+        return Outcome(labels, iterations=0)
+    adj = adjacency(problem)
+    args = (
+        np.ascontiguousarray(problem.unary_flat(), dtype=dtype),
+        adj.indptr, adj.nbr, adj.cost, adj.first,
+        np.ascontiguousarray(problem.V, dtype=dtype),
+        flat,
+    )
+    if schedule == "sequential":
+        def sweep() -> int:
+            return _sequential_sweep(*args)
+    else:
+        classes = _colour_classes(problem)
+
+        def sweep() -> int:
+            return sum(_independent_sweep(*args, nodes) for nodes in classes)
+
+    status = "max_iter"
+    iteration = 0
+    for iteration in range(1, max_sweeps + 1):
+        changed = sweep()
+        if run.record(iteration, labels):
+            break
+        if changed == 0:
+            status = "converged"
+            break
+    return Outcome(labels, status=status, iterations=iteration, info={"schedule": schedule})

@@ -1,0 +1,21 @@
+"""Winner-take-all: the cheapest label of every pixel, ignoring the smoothness term."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._base import Outcome, Run, register
+
+
+@register("wta", init=None, exact=None)
+def winner_take_all(problem, labels, run: Run) -> Outcome:
+    """Winner-take-all: ``argmin_l D_p(l)`` per pixel (first minimum on ties).
+
+    The local method of the stereo taxonomy (Scharstein and Szeliski, IJCV 2002): with window
+    aggregation in the cost volume it is classic block matching. It minimises the data term
+    only; the smoothness term of the problem is ignored by the choice but counted in the
+    reported energy.
+    """
+    best = np.argmin(problem.unary, axis=-1).astype(np.int64)
+    run.record(1, best)
+    return Outcome(best, status="done", iterations=1, message="data term only (smoothness ignored)")
