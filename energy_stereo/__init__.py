@@ -21,6 +21,7 @@ from .energy import EnergyTerms, Problem, Smoothness, check_labels, evaluate
 from .errors import EnergyStereoError, InputError, OptionError
 from .evaluation import Scores, bad_pixel_rate, score_disparity
 from .io import read_disparity, read_image, write_disparity, write_image
+from .stereo import make_smoothness, stereo_problem
 
 __version__ = "0.1.0"
 
@@ -46,6 +47,7 @@ __all__ = [
     "gradient_weights",
     "list_middlebury",
     "load_middlebury",
+    "make_smoothness",
     "mrf2008",
     "mrf2008_reference",
     "mrf2008_scene",
@@ -53,6 +55,7 @@ __all__ = [
     "read_disparity",
     "read_image",
     "score_disparity",
+    "stereo_problem",
     "write_disparity",
     "write_image",
 ]

@@ -131,9 +131,10 @@ def _stereo_problem(args: argparse.Namespace, left: np.ndarray, right: np.ndarra
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
+    from solvers import get_solver, solve
+
     from .io import atomic_write_bytes, read_image, write_disparity, write_image
     from .visualize import colorize_disparity
-    from solvers import get_solver, solve
 
     out = Path(args.output)
     _check_output(out, (".pfm", ".png"), "output")
@@ -201,12 +202,13 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 # --- demo -----------------------------------------------------------------------------------
 def cmd_demo(args: argparse.Namespace) -> int:
+    from solvers import available, solve
+
     from .evaluation import score_disparity
     from .io import write_disparity, write_image
     from .stereo import stereo_problem
     from .synthetic import planar_scene, random_dot_stereogram
     from .visualize import colorize_disparity
-    from solvers import available, solve
 
     outdir = Path(args.output) if args.output else None
     if outdir is not None and outdir.exists() and not outdir.is_dir():

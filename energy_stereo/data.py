@@ -26,10 +26,12 @@ __all__ = [
     "MIDDLEBURY_SETS",
     "Scene",
     "compute_masks",
+    "computed_masks_for",
     "data_root",
     "find_data_root",
     "list_middlebury",
     "load_middlebury",
+    "mask_agreement",
     "parse_calib",
 ]
 
@@ -43,20 +45,32 @@ class _SetInfo:
     gt_right: str | None
     scale: float
     n_labels: int
+    # how Middlebury drew this generation's masks (fitted to the shipped v2 masks; see
+    # compute_masks): the 2001 sets mark GT jumps > 1 px only and leave out an image border,
+    # the 2003 and later sets mark jumps > 2 px and the edges of occluded regions too
+    disc_gap: float = 2.0
+    occlusion_edges: bool = True
+    border: int = 0
+
+    def mask_options(self) -> dict[str, Any]:
+        return {"disc_gap": self.disc_gap, "occlusion_edges": self.occlusion_edges, "border": self.border}
 
 
-def _v2(folder: str, scale: float, n_labels: int, right_gt: str | None = "disp6.pgm") -> _SetInfo:
-    return _SetInfo(folder, "imL.png", "imR.png", "groundtruth.png", right_gt, scale, n_labels)
+def _v2(folder: str, scale: float, n_labels: int, right_gt: str | None = "disp6.pgm", **kw: Any) -> _SetInfo:
+    return _SetInfo(folder, "imL.png", "imR.png", "groundtruth.png", right_gt, scale, n_labels, **kw)
+
+
+_STYLE_2001 = {"disc_gap": 1.0, "occlusion_edges": False}
 
 
 def _v1(folder: str, n_labels: int) -> _SetInfo:
-    return _SetInfo(folder, "im2.ppm", "im6.ppm", "disp2.pgm", "disp6.pgm", 8, n_labels)
+    return _SetInfo(folder, "im2.ppm", "im6.ppm", "disp2.pgm", "disp6.pgm", 8, n_labels, **_STYLE_2001)
 
 
 #: Known sets: name -> layout, ground-truth scale and the usual number of disparity labels.
 MIDDLEBURY_SETS: dict[str, _SetInfo] = {
-    "tsukuba": _v2("2001/tsukuba", 16, 16, right_gt=None),
-    "venus": _v2("2001/venus", 8, 20),
+    "tsukuba": _v2("2001/tsukuba", 16, 16, right_gt=None, border=18, **_STYLE_2001),
+    "venus": _v2("2001/venus", 8, 20, border=10, **_STYLE_2001),
     "teddy": _v2("2003/teddy", 4, 60),
     "cones": _v2("2003/cones", 4, 60),
     "sawtooth": _v1("2001/sawtooth", 20),
@@ -64,7 +78,7 @@ MIDDLEBURY_SETS: dict[str, _SetInfo] = {
     "bull": _v1("2001/bull", 20),
     "barn1": _v1("2001/barn1", 20),
     "barn2": _v1("2001/barn2", 20),
-    "map": _SetInfo("2001/map", "im0.pgm", "im1.pgm", "disp0.pgm", "disp1.pgm", 8, 30),
+    "map": _SetInfo("2001/map", "im0.pgm", "im1.pgm", "disp0.pgm", "disp1.pgm", 8, 30, **_STYLE_2001),
 }
 for _name in ("Art", "Books", "Dolls", "Laundry", "Moebius", "Reindeer"):
     MIDDLEBURY_SETS[_name.lower()] = _SetInfo(
@@ -224,10 +238,10 @@ def load_middlebury(
         valid = np.isfinite(gt)
         masks = {"nonocc": raw == 255, "all": valid}
         if compute_missing_masks:
-            masks["disc"] = compute_masks(gt, None, occluded=~masks["nonocc"])["disc"]
+            masks["disc"] = compute_masks(gt, None, occluded=~masks["nonocc"], **info.mask_options())["disc"]
         source = "shipped+computed"
     elif compute_missing_masks:
-        masks = compute_masks(gt, gt_right)
+        masks = compute_masks(gt, gt_right, **info.mask_options())
         source = "computed"
     return Scene(
         name=key, left=left, right=right, gt=gt, gt_right=gt_right, masks=masks,
@@ -261,6 +275,8 @@ def compute_masks(
     lr_threshold: float = 1.0,
     disc_gap: float = 2.0,
     disc_width: int = 9,
+    occlusion_edges: bool = True,
+    border: int = 0,
     occluded: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
     """Evaluation masks from ground truth, as Middlebury defines them.
@@ -269,10 +285,12 @@ def compute_masks(
       ``|gt(x) - gt_right(round(x - gt(x)))| > lr_threshold`` (or lands outside the right
       image); without one, a pixel is occluded when a nearer pixel lands on the same place in the
       right view (visibility from the left map alone).
-    * ``all``: every pixel with ground truth.
+    * ``all``: every pixel with ground truth, less a ``border`` of that many pixels.
     * ``nonocc``: ``all`` minus occluded.
-    * ``disc``: non-occluded pixels within ``disc_width // 2`` of a jump of more than
-      ``disc_gap`` between 4-neighbours' ground truth (Scharstein and Szeliski, IJCV 2002).
+    * ``disc``: non-occluded pixels within ``disc_width // 2`` (a square window) of a jump of
+      more than ``disc_gap`` between 4-neighbours' ground truth (Scharstein and Szeliski, IJCV
+      2002), and, with ``occlusion_edges``, of the edge of an occluded region (as the 2003 and
+      later Middlebury masks do).
 
     Parameters
     ----------
@@ -281,13 +299,17 @@ def compute_masks(
     """
     gt = np.asarray(gt, dtype=np.float32)
     valid = np.isfinite(gt)
+    if border > 0:
+        inner = np.zeros(gt.shape, dtype=bool)
+        inner[border:-border, border:-border] = True
+        valid &= inner
     height, width = gt.shape
     if occluded is None:
         if gt_right is not None:
             gt_right = np.asarray(gt_right, dtype=np.float32)
             if gt_right.shape != gt.shape:
                 raise InputError(f"right ground truth {gt_right.shape} differs from left {gt.shape}")
-            xs = np.arange(width)[None, :] - np.where(valid, gt, 0)
+            xs = np.arange(width)[None, :] - np.where(np.isfinite(gt), gt, 0)
             col = np.rint(xs).astype(np.int64)
             inside = (col >= 0) & (col < width)
             rows = np.broadcast_to(np.arange(height)[:, None], gt.shape)
@@ -297,10 +319,10 @@ def compute_masks(
                 occluded = ~inside | ~(np.abs(other - gt) <= lr_threshold)
         else:
             occluded = _occluded_from_left(gt)
-    occluded = np.asarray(occluded, dtype=bool) & valid
+    occluded = np.asarray(occluded, dtype=bool) & np.isfinite(gt)
     nonocc = valid & ~occluded
     jumps = np.zeros(gt.shape, dtype=bool)
-    filled = np.where(valid, gt, np.nan)
+    filled = np.where(np.isfinite(gt), gt, np.nan)
     with np.errstate(invalid="ignore"):
         h = np.abs(np.diff(filled, axis=1)) > disc_gap
         v = np.abs(np.diff(filled, axis=0)) > disc_gap
@@ -308,6 +330,32 @@ def compute_masks(
     jumps[:, 1:] |= h
     jumps[:-1, :] |= v
     jumps[1:, :] |= v
+    if occlusion_edges:
+        jumps |= ndimage.binary_dilation(occluded) & ~occluded
     if disc_width > 1:
         jumps = ndimage.binary_dilation(jumps, structure=np.ones((disc_width, disc_width), bool))
     return {"nonocc": nonocc, "all": valid, "disc": jumps & nonocc}
+
+
+def mask_agreement(shipped: dict[str, np.ndarray], computed: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
+    """How well computed masks match shipped ones: pixel agreement (%) and IoU per region."""
+    out = {}
+    for name in shipped:
+        if name not in computed:
+            continue
+        a, b = np.asarray(shipped[name], bool), np.asarray(computed[name], bool)
+        union = int((a | b).sum())
+        out[name] = {
+            "agreement_percent": 100.0 * float((a == b).mean()),
+            "iou": float((a & b).sum()) / union if union else 1.0,
+            "shipped": int(a.sum()),
+            "computed": int(b.sum()),
+        }
+    return out
+
+
+def computed_masks_for(scene: Scene) -> dict[str, np.ndarray]:
+    """Masks computed from a Middlebury scene's ground truth with its generation's settings."""
+    info = MIDDLEBURY_SETS.get(scene.name)
+    options = info.mask_options() if info is not None else {}
+    return compute_masks(scene.gt, scene.gt_right, **options)

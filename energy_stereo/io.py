@@ -71,6 +71,8 @@ _PNM_TOKEN = re.compile(rb"(?:\s|#[^\n]*\n?)*(\S+)")
 
 
 def _parse_pnm(data: bytes, name: str) -> np.ndarray:
+    if data[:2] not in (b"P2", b"P3", b"P5", b"P6"):
+        raise InputError(f"{name}: not a PGM/PPM file (magic {data[:2]!r})")
     tokens = []
     pos = 0
     while len(tokens) < 4:
@@ -218,7 +220,9 @@ def read_image(path: PathLike) -> np.ndarray:
     if suffix == ".pfm":
         return read_pfm(path)
     data = _read_bytes(path)
-    image = _decode_with_pillow(data)
+    # Pillow reduces 16-bit colour PNGs to 8 bits; OpenCV keeps them
+    deep_colour_png = data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 25 and data[24] == 16 and data[25] in (2, 6)
+    image = None if deep_colour_png else _decode_with_pillow(data)
     if image is not None:
         return image
     image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)

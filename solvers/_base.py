@@ -279,6 +279,7 @@ class SolverSpec:
     summary: str
     exact: str | None = None
     grid_only: bool = False
+    monotone: bool = False
 
     @property
     def takes_init(self) -> bool:
@@ -299,6 +300,7 @@ def register(
     init: str | None = "wta",
     exact: str | None = None,
     grid_only: bool = False,
+    monotone: bool = False,
 ) -> Callable[[Callable[..., Outcome]], Callable[..., Outcome]]:
     """Register a solver function under ``name``.
 
@@ -311,12 +313,14 @@ def register(
         energy), ``"chain"`` (each horizontal scanline's chain energy) or None.
     grid_only : bool
         The method needs a grid problem.
+    monotone : bool
+        The energy never increases from one recorded step to the next.
     """
 
     def decorator(function: Callable[..., Outcome]) -> Callable[..., Outcome]:
         doc = inspect.getdoc(function) or ""
         _REGISTRY[name] = SolverSpec(
-            name, function, _options_of(function), init, doc.split("\n", 1)[0], exact, grid_only
+            name, function, _options_of(function), init, doc.split("\n", 1)[0], exact, grid_only, monotone
         )
         return function
 

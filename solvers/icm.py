@@ -72,7 +72,7 @@ def _colour_classes(problem) -> list[np.ndarray]:
     return [np.flatnonzero(flat == c).astype(np.int64) for c in range(flat.max() + 1)]
 
 
-@register("icm", init="wta")
+@register("icm", init="wta", monotone=True)
 def iterated_conditional_modes(
     problem, labels, run: Run, *, schedule: str = "sequential"
 ) -> Outcome:

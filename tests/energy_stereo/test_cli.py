@@ -1,0 +1,111 @@
+"""The command line: outputs, tables and one-line errors that leave no partial file."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from energy_stereo import read_disparity, read_image, write_image
+from energy_stereo.cli import main
+from energy_stereo.synthetic import planar_scene
+
+
+@pytest.fixture
+def pair(tmp_path):
+    scene = planar_scene((40, 56), n_labels=12, seed=2)
+    write_image(tmp_path / "left.png", scene.left)
+    write_image(tmp_path / "right.png", scene.right)
+    return tmp_path / "left.png", tmp_path / "right.png", scene
+
+
+def test_solve_writes_disparity_and_picture(pair, tmp_path, capsys):
+    left, right, scene = pair
+    out = tmp_path / "disp.pfm"
+    code = main(["solve", str(left), str(right), "-o", str(out), "--max-disparity", "11", "-m", "dp",
+                 "--json", str(tmp_path / "r.json")])
+    assert code == 0
+    disp = read_disparity(out)
+    assert disp.shape == (40, 56) and np.nanmax(disp) <= 11
+    assert read_image(tmp_path / "disp-vis.png").shape == (40, 56, 3)
+    record = json.loads((tmp_path / "r.json").read_text())
+    assert record["method"] == "dp" and record["energy"]["total"] > 0
+    assert "dp: energy" in capsys.readouterr().out
+    # 16-bit PNG output
+    assert main(["solve", str(left), str(right), "-o", str(tmp_path / "d.png"), "--labels", "12", "-m", "icm",
+                 "--option", "schedule=checkerboard"]) == 0
+    png = read_disparity(tmp_path / "d.png", scale=256)  # 0 stores "invalid" (and disparity 0)
+    assert png.shape == (40, 56) and np.nanmin(png) >= 1 / 256 and np.nanmax(png) <= 11
+
+
+def test_evaluate_prints_table(pair, tmp_path, capsys):
+    left, right, scene = pair
+    from energy_stereo import write_disparity
+
+    write_disparity(tmp_path / "gt.pfm", scene.gt)
+    write_disparity(tmp_path / "est.pfm", scene.gt + 0.7)
+    assert main(["evaluate", str(tmp_path / "est.pfm"), "--gt", str(tmp_path / "gt.pfm")]) == 0
+    out = capsys.readouterr().out
+    assert "nonocc" in out and "bad>1" in out
+    assert main(["evaluate", str(tmp_path / "est.pfm"), "--gt", str(tmp_path / "gt.pfm"), "--json"]) == 0
+    scores = json.loads(capsys.readouterr().out)
+    assert scores["regions"]["nonocc"]["bad"]["1.0"] == 0.0
+    assert scores["regions"]["nonocc"]["bad"]["0.5"] == 100.0
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--max-disparity", "5", "-m", "nosuch"], "unknown method 'nosuch'"),
+        (["--max-disparity", "5", "--lambda", "-2"], "lambda must be >= 0"),
+        (["--max-disparity", "5", "-m", "icm", "--option", "bogus=1"], "unknown option(s) bogus"),
+        (["--min-disparity", "6", "--max-disparity", "5"], "empty"),
+        ([], "disparity range"),
+    ],
+)
+def test_solve_errors(pair, tmp_path, capsys, extra, message):
+    left, right, _ = pair
+    out = tmp_path / "never.pfm"
+    assert main(["solve", str(left), str(right), "-o", str(out), *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and err.startswith("energy-stereo: error:") and "\n" not in err
+    assert not out.exists() and not (tmp_path / "never-vis.png").exists()
+
+
+def test_mismatched_and_unreadable_inputs(pair, tmp_path, capsys):
+    left, right, _ = pair
+    small = tmp_path / "small.png"
+    write_image(small, np.zeros((10, 10), np.uint8))
+    assert main(["solve", str(left), str(small), "-o", str(tmp_path / "x.pfm"), "--labels", "4"]) == 2
+    assert "differ in size" in capsys.readouterr().err
+    assert main(["solve", str(tmp_path / "none.png"), str(right), "-o", str(tmp_path / "x.pfm"), "--labels", "4"]) == 2
+    assert "no such file" in capsys.readouterr().err
+    assert main(["solve", str(left), str(right), "-o", str(tmp_path / "x.tiff"), "--labels", "4"]) == 2
+    assert ".pfm" in capsys.readouterr().err
+    assert not list(tmp_path.glob("x*"))
+
+
+def test_existing_output_survives_a_failed_run(pair, tmp_path):
+    left, right, _ = pair
+    out = tmp_path / "keep.pfm"
+    out.write_bytes(b"precious")
+    assert main(["solve", str(left), str(right), "-o", str(out), "--labels", "4", "-m", "nosuch"]) == 2
+    assert out.read_bytes() == b"precious"
+
+
+def test_demo_and_methods(tmp_path, capsys):
+    assert main(["demo", "-o", str(tmp_path / "demo")]) == 0
+    out = capsys.readouterr().out
+    assert "planes-0" in out and "random-dots-0" in out and "dp" in out
+    assert (tmp_path / "demo" / "planes-0-dp.png").exists()
+    assert main(["methods"]) == 0
+    assert "icm" in capsys.readouterr().out
+
+
+def test_help_everywhere(capsys):
+    for args in (["--help"], ["solve", "--help"], ["evaluate", "--help"], ["demo", "--help"]):
+        with pytest.raises(SystemExit) as exc:
+            main(args)
+        assert exc.value.code == 0
+    assert "usage" in capsys.readouterr().out

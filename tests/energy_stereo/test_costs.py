@@ -1,0 +1,167 @@
+"""Cost volumes against straightforward per-pixel loops, and the edge weights."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from energy_stereo import (
+    InputError,
+    aggregate_box,
+    birchfield_tomasi,
+    cost_volume,
+    gradient_weights,
+    pixel_cost,
+)
+from energy_stereo.costs import contrast_weights
+
+
+def naive_bt(left, right, disparities, squared, truncation):
+    """Birchfield-Tomasi exactly as shared/benchmarks.md words it, one pixel at a time."""
+    left = left.astype(np.int64)
+    right = right.astype(np.int64)
+    h, w, c = left.shape
+
+    def bounds(img, y, x, ch):
+        v = img[y, x, ch]
+        lft = (v + img[y, x - 1, ch]) // 2 if x > 0 else v
+        rgt = (v + img[y, x + 1, ch]) // 2 if x < w - 1 else v
+        return min(v, lft, rgt), max(v, lft, rgt)
+
+    worst = c * (255 * 255 if squared else 255)
+    out = np.zeros((h, w, len(disparities)), np.int64)
+    for y in range(h):
+        for x in range(w):
+            for k, d in enumerate(disparities):
+                xr = x - d
+                if xr < 0:
+                    cost = worst if truncation is None else min(worst, truncation)
+                else:
+                    cost = 0
+                    for ch in range(c):
+                        c1, c2 = left[y, x, ch], right[y, xr, ch]
+                        lo1, hi1 = bounds(left, y, x, ch)
+                        lo2, hi2 = bounds(right, y, xr, ch)
+                        bt = min(max(0, c1 - hi2, lo2 - c1), max(0, c2 - hi1, lo1 - c2))
+                        cost += bt * bt if squared else bt
+                    if truncation is not None:
+                        cost = min(cost, truncation)
+                out[y, x, k] = cost
+    return out
+
+
+@pytest.fixture
+def pair():
+    rng = np.random.default_rng(0)
+    left = rng.integers(0, 256, size=(5, 9, 3), dtype=np.uint8)
+    right = rng.integers(0, 256, size=(5, 9, 3), dtype=np.uint8)
+    return left, right
+
+
+@pytest.mark.parametrize("squared, truncation", [(False, None), (False, 48), (True, 256), (True, None)])
+def test_birchfield_tomasi_matches_definition(pair, squared, truncation):
+    left, right = pair
+    got = birchfield_tomasi(left, right, np.arange(4), squared=squared, truncation=truncation)
+    assert got.dtype == np.int32
+    assert np.array_equal(got, naive_bt(left, right, range(4), squared, truncation))
+
+
+def test_bt_never_exceeds_absolute_difference(pair):
+    left, right = pair
+    bt = birchfield_tomasi(left, right, np.arange(3))
+    ad = pixel_cost(left, right, np.arange(3))
+    assert np.all(bt <= ad)
+
+
+@pytest.mark.parametrize("metric", ["absolute", "squared"])
+def test_pixel_costs(pair, metric):
+    left, right = pair
+    vol = pixel_cost(left, right, np.arange(-1, 3), metric=metric, out_of_image="clamp")
+    l, r = left.astype(int), right.astype(int)
+    for k, d in enumerate(range(-1, 3)):
+        for x in range(9):
+            diff = l[:, x] - r[:, min(max(x - d, 0), 8)]
+            expect = np.abs(diff).sum(-1) if metric == "absolute" else (diff**2).sum(-1)
+            assert np.array_equal(vol[:, x, k], expect)
+
+
+def test_out_of_image_policies(pair):
+    left, right = pair
+    worst = pixel_cost(left, right, [3])
+    assert np.all(worst[:, :3, 0] == 3 * 255)
+    fixed = pixel_cost(left, right, [3], out_of_image=7.5)
+    assert fixed.dtype == np.float32 and np.all(fixed[:, :3, 0] == 7.5)
+    trunc = pixel_cost(left, right, [3], truncation=40)
+    assert np.all(trunc[:, :3, 0] == 40) and trunc.max() <= 40
+    with pytest.raises(InputError, match="out_of_image"):
+        pixel_cost(left, right, [3], out_of_image="wrap")
+
+
+def test_float_and_grey_images():
+    rng = np.random.default_rng(1)
+    left = rng.random((4, 6)).astype(np.float32)
+    right = np.roll(left, -1, axis=1)  # right(x) = left(x + 1): left x matches right x - 1
+    vol = cost_volume(left, right, n_labels=3, metric="absolute")
+    assert vol.dtype == np.float32 and vol.shape == (4, 6, 3)
+    assert np.allclose(vol[:, 1:, 1], 0)
+    assert not np.allclose(vol[:, 1:, 0], 0)
+
+
+@pytest.mark.parametrize("size", [1, 3, 5, 9])
+def test_aggregate_box_matches_naive(size):
+    rng = np.random.default_rng(size)
+    vol = rng.integers(0, 50, size=(7, 8, 3)).astype(np.int32)
+    got = aggregate_box(vol, size)
+    r = size // 2
+    padded = np.pad(vol, ((r, r), (r, r), (0, 0)), mode="symmetric")
+    expect = np.zeros_like(vol, dtype=np.int64)
+    for y in range(7):
+        for x in range(8):
+            expect[y, x] = padded[y : y + size, x : x + size].sum(axis=(0, 1))
+    assert np.array_equal(got, expect)
+    assert np.allclose(aggregate_box(vol, size, mode="mean"), expect / size**2)
+
+
+def test_aggregate_box_rejects_even_windows():
+    with pytest.raises(InputError, match="odd"):
+        aggregate_box(np.zeros((3, 3, 1)), 4)
+
+
+def test_cost_volume_validation(pair):
+    left, right = pair
+    with pytest.raises(InputError, match="differ in size"):
+        cost_volume(left, right[:, :5], n_labels=3)
+    with pytest.raises(InputError, match="empty"):
+        cost_volume(left, right, dmin=5, dmax=2)
+    with pytest.raises(InputError, match="unknown matching cost"):
+        cost_volume(left, right, n_labels=3, metric="ncc2")
+    with pytest.raises(InputError, match="exactly one"):
+        cost_volume(left, right)
+
+
+def test_sad_window_finds_shift():
+    rng = np.random.default_rng(5)
+    right = rng.integers(0, 256, size=(20, 40), dtype=np.uint8)
+    left = np.zeros_like(right)
+    left[:, 4:] = right[:, :-4]  # left x matches right x - 4
+    vol = cost_volume(left, right, n_labels=8, window=5)
+    assert np.all(np.argmin(vol[2:-2, 10:-2], axis=-1) == 4)
+
+
+def test_gradient_weights():
+    img = np.zeros((3, 4, 3), np.uint8)
+    img[:, 2:] = 100
+    wh, wv = gradient_weights(img, 8, 2)
+    assert wh.shape == (3, 3) and wv.shape == (2, 4)
+    assert wh[:, 1].tolist() == [1, 1, 1] and wh[:, 0].tolist() == [2, 2, 2]
+    assert np.all(wv == 2) and wh.dtype == np.int64
+    diag = gradient_weights(img, 8, 2, neighborhood=8)
+    assert len(diag) == 4 and diag[2].shape == (2, 3)
+
+
+def test_contrast_weights():
+    img = np.zeros((2, 3), np.float64)
+    img[:, 2] = 10
+    wh, wv = contrast_weights(img, sigma=5)
+    assert np.allclose(wh[:, 0], 1) and np.allclose(wh[:, 1], np.exp(-100 / 50))
+    assert np.allclose(wv, 1)

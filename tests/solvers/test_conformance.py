@@ -1,0 +1,192 @@
+"""One conformance suite for every registered solver (later solvers join it by registering).
+
+Checks, on small problems across the V families, both grid neighbourhoods and general graphs:
+shapes and label range, ``result.energy == evaluate(...)``, no increase over the initial
+labelling, ``lower_bound <= optimum <= energy`` against brute force, exactness where claimed,
+limits and callbacks, untouched inputs, and serialisable results.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from helpers import SMOOTHNESS_CASES, brute_force, random_grid_problem, random_table
+
+from energy_stereo import InputError, OptionError, Problem, Smoothness, evaluate
+from solvers import Outcome, SolveResult, available, get_solver, solve
+
+METHODS = available()
+CASES = [*SMOOTHNESS_CASES, "table"]
+
+
+def make_problem(case: str, neighborhood: int | None, seed: int, shape=(2, 3), n_labels=3) -> Problem:
+    rng = np.random.default_rng(seed)
+    smooth = Smoothness.from_table(random_table(rng, n_labels)) if case == "table" else SMOOTHNESS_CASES[case]
+    grid = random_grid_problem(rng, shape, n_labels, smooth, neighborhood or 4)
+    if neighborhood is not None:
+        return grid
+    # a general graph: the grid's edges plus two long-range ones
+    src, dst, w = grid.edges()
+    edges = np.concatenate([np.stack([src, dst], 1), [[0, grid.n_nodes - 1], [1, grid.n_nodes - 2]]])
+    weights = np.concatenate([w, [2, 1]])
+    return Problem.from_edges(grid.unary_flat(), edges, smooth, grid.lam, edge_weights=weights)
+
+
+def problems():
+    for case in CASES:
+        for nb in (4, 8, None):
+            yield pytest.param(case, nb, id=f"{case}-{nb or 'graph'}")
+
+
+def chain_optimum(problem: Problem) -> int:
+    """Sum over rows of the exact minimum of each row's horizontal chain energy."""
+    total = 0
+    for y in range(problem.shape[0]):
+        row = Problem(problem.unary[y : y + 1], problem.smoothness, problem.lam,
+                      weights={"horizontal": problem.weights[0][y : y + 1]})
+        total += brute_force(row)[0]
+    return total
+
+
+def chain_energy(problem: Problem, labels: np.ndarray) -> int:
+    total = 0
+    for y in range(problem.shape[0]):
+        row = Problem(problem.unary[y : y + 1], problem.smoothness, problem.lam,
+                      weights={"horizontal": problem.weights[0][y : y + 1]})
+        total += evaluate(row, labels[y : y + 1]).total
+    return total
+
+
+def runnable(method: str, problem: Problem) -> bool:
+    spec = get_solver(method)
+    return problem.is_grid or not spec.grid_only
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("case, neighborhood", list(problems()))
+def test_conformance(method, case, neighborhood):
+    spec = get_solver(method)
+    for seed in range(3):
+        problem = make_problem(case, neighborhood, seed)
+        if not runnable(method, problem):
+            with pytest.raises(InputError, match="grid"):
+                solve(problem, method)
+            return
+        result = solve(problem, method)
+        labels = result.labels
+        assert labels.shape == problem.shape and labels.dtype == np.int64
+        assert labels.min() >= 0 and labels.max() < problem.n_labels
+        assert result.energy == evaluate(problem, labels)
+        assert result.status in ("converged", "max_iter", "done", "time_limit")
+        assert result.history and result.history[-1].energy == result.energy.total
+        optimum, _ = brute_force(problem)
+        assert optimum <= result.energy.total
+        if result.lower_bound is not None:
+            assert result.lower_bound <= optimum + 1e-6 * max(1.0, abs(optimum))
+        if spec.exact == "global":
+            assert result.energy.total == optimum
+        if spec.exact == "chain" and problem.is_grid:
+            assert chain_energy(problem, labels) == chain_optimum(problem)
+        if spec.monotone:
+            energies = [h.energy for h in result.history]
+            assert all(b <= a for a, b in zip(energies, energies[1:]))
+
+
+@pytest.mark.parametrize("method", [m for m in METHODS if get_solver(m).takes_init])
+@pytest.mark.parametrize("case", CASES)
+def test_no_increase_from_init(method, case):
+    rng = np.random.default_rng(7)
+    for nb in (4, 8):
+        problem = make_problem(case, nb, 11, shape=(4, 5), n_labels=4)
+        inits = ["zeros", "wta", rng.integers(0, 4, size=problem.shape)]
+        for init in inits:
+            before = None if isinstance(init, str) else init.copy()
+            if isinstance(init, str):
+                start = solve(problem, "wta").labels if init == "wta" else np.zeros(problem.shape, int)
+            else:
+                start = init
+            result = solve(problem, method, init=init)
+            assert result.energy.total <= evaluate(problem, start).total
+            assert result.history[0].energy == evaluate(problem, start).total
+            if before is not None:
+                assert np.array_equal(init, before), "the caller's init array was modified"
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_limits_and_callback(method):
+    spec = get_solver(method)
+    problem = make_problem("truncated_linear", 4, 3, shape=(6, 7), n_labels=5)
+    result = solve(problem, method, max_iter=1)
+    assert result.iterations <= 1
+    seen = []
+
+    def stop(info):
+        seen.append(info.iteration)
+        assert info.labels.shape == problem.shape and not info.labels.flags.writeable
+        raise StopIteration
+
+    result = solve(problem, method, callback=stop)
+    assert result.status == "stopped" and len(seen) == 1
+    assert result.energy == evaluate(problem, result.labels)
+    result = solve(problem, method, time_limit=0.0)
+    if spec.takes_init:
+        assert result.status == "time_limit"
+        assert result.iterations == 0
+    assert result.energy == evaluate(problem, result.labels)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_result_is_serialisable(method):
+    problem = make_problem("potts", 4, 1, shape=(3, 4))
+    result = solve(problem, method)
+    text = result.to_json()
+    back = SolveResult.from_dict(json.loads(text))
+    assert np.array_equal(back.labels, result.labels)
+    assert back.energy == result.energy and back.status == result.status
+    assert back.history == result.history
+    assert "numpy" in back.versions and back.problem["n_labels"] == 3
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_float_problems(method):
+    rng = np.random.default_rng(5)
+    problem = random_grid_problem(rng, (3, 3), 3, Smoothness.truncated_linear(1.5), 4, integer=False)
+    result = solve(problem, method)
+    assert isinstance(result.energy.total, float)
+    assert result.energy == evaluate(problem, result.labels)
+    assert brute_force(problem)[0] <= result.energy.total + 1e-9
+
+
+def test_front_door_errors():
+    problem = make_problem("potts", 4, 0)
+    with pytest.raises(OptionError, match="available: .*dp.*icm.*wta"):
+        solve(problem, "nonsense")
+    with pytest.raises(OptionError, match="valid: schedule"):
+        solve(problem, "icm", colour=2)
+    with pytest.raises(OptionError, match="takes no initial"):
+        solve(problem, "wta", init="zeros")
+    with pytest.raises(OptionError, match="max_iter"):
+        solve(problem, "icm", max_iter=-1)
+    with pytest.raises(InputError, match="labels must have shape"):
+        solve(problem, "icm", init=np.zeros((5, 5), int))
+    with pytest.raises(OptionError, match="unknown init"):
+        solve(problem, "icm", init="random")
+    with pytest.raises(InputError, match="Problem"):
+        solve(np.zeros((2, 2, 2)), "wta")
+
+
+def test_callable_method():
+    def all_ones(problem, labels, run, *, value=1):
+        """Gives every node the same label."""
+        out = np.full(problem.shape, value)
+        run.record(1, out)
+        return Outcome(out, iterations=1)
+
+    problem = make_problem("linear", 4, 0)
+    result = solve(problem, all_ones, value=2)
+    assert result.method == "all_ones" and np.all(result.labels == 2)
+    assert result.energy == evaluate(problem, result.labels)
+    with pytest.raises(OptionError, match="valid: value"):
+        solve(problem, all_ones, other=1)
