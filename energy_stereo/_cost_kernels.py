@@ -6,8 +6,9 @@ import numba as nb
 
 
 @nb.njit(cache=True, parallel=True)
-def shifted_cost(left, right, lo1, hi1, lo2, hi2, disparities, metric, fill, truncation,
-                 has_truncation, clamp, out):  # pragma: no cover - compiled
+def shifted_cost(
+    left, right, lo1, hi1, lo2, hi2, disparities, metric, fill, truncation, has_truncation, clamp, out
+):  # pragma: no cover - compiled
     """``out[y, x, k]`` = cost of left ``(x, y)`` against right ``(x - d_k, y)``.
 
     metric: 0 absolute, 1 squared, 2 Birchfield-Tomasi, 3 Birchfield-Tomasi squared.

@@ -72,8 +72,13 @@ def mrf2008_problem(scene: Scene, name: str) -> Problem:
     if s.truncation is not None:
         truncation = s.truncation * s.truncation if s.squared else channels * s.truncation
     unary = birchfield_tomasi(
-        left, right, np.arange(s.n_labels), squared=s.squared, truncation=truncation,
-        out_of_image="worst", dtype=np.int32,
+        left,
+        right,
+        np.arange(s.n_labels),
+        squared=s.squared,
+        truncation=truncation,
+        out_of_image="worst",
+        dtype=np.int32,
     )
     weights = None
     if s.gradient_threshold is not None:

@@ -63,7 +63,11 @@ def _table(rows: list[list[str]]) -> str:
     numeric = [all(_is_number(r[i]) for r in rows[1:]) for i in range(len(widths))]
     lines = []
     for n, row in enumerate(rows):
-        lines.append("  ".join(c.rjust(w) if numeric[i] else c.ljust(w) for i, (c, w) in enumerate(zip(row, widths))).rstrip())
+        lines.append(
+            "  ".join(
+                c.rjust(w) if numeric[i] else c.ljust(w) for i, (c, w) in enumerate(zip(row, widths))
+            ).rstrip()
+        )
         if n == 0:
             lines.append("  ".join("-" * w for w in widths))
     return "\n".join(lines)
@@ -79,7 +83,10 @@ class _Progress:
 
     def __call__(self, info) -> None:
         bound = "" if info.bound is None else f"  bound {info.bound:.6g}"
-        text = f"{self.label}: iteration {info.iteration}  energy {info.energy.total}{bound}  {info.seconds:.2f}s"
+        text = (
+            f"{self.label}: iteration {info.iteration}  energy {info.energy.total}{bound}  "
+            f"{info.seconds:.2f}s"
+        )
         if self.verbose:
             print(text, file=sys.stderr)
         elif self.tty:
@@ -96,13 +103,20 @@ def _add_energy_args(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--max-disparity", type=int, help="largest disparity (labels min..max)")
     g.add_argument("--min-disparity", type=int, default=0, help="smallest disparity (default 0)")
     g.add_argument("--labels", type=int, help="number of labels instead of --max-disparity")
-    g.add_argument("--cost", default="bt", choices=["absolute", "squared", "bt", "bt_squared"],
-                   help="pixel matching cost (default bt: Birchfield-Tomasi)")
+    g.add_argument(
+        "--cost",
+        default="bt",
+        choices=["absolute", "squared", "bt", "bt_squared"],
+        help="pixel matching cost (default bt: Birchfield-Tomasi)",
+    )
     g.add_argument("--truncation", type=float, help="cap of the pixel cost")
     g.add_argument("--window", type=int, default=1, help="odd window size of cost aggregation (default 1)")
-    g.add_argument("--smoothness", default="truncated_linear",
-                   choices=["potts", "linear", "truncated_linear", "quadratic", "truncated_quadratic"],
-                   help="pairwise term V (default truncated_linear)")
+    g.add_argument(
+        "--smoothness",
+        default="truncated_linear",
+        choices=["potts", "linear", "truncated_linear", "quadratic", "truncated_quadratic"],
+        help="pairwise term V (default truncated_linear)",
+    )
     g.add_argument("--vmax", type=float, default=2, help="truncation of V (default 2)")
     g.add_argument("--lambda", dest="lam", type=float, default=20, help="smoothness weight (default 20)")
     g.add_argument("--neighborhood", type=int, default=4, choices=[4, 8], help="grid connectivity")
@@ -123,10 +137,20 @@ def _stereo_problem(args: argparse.Namespace, left: np.ndarray, right: np.ndarra
     if truncation is not None and float(truncation).is_integer():
         truncation = int(truncation)
     return stereo_problem(
-        left, right, dmin=args.min_disparity, dmax=args.max_disparity, n_labels=args.labels,
-        metric=args.cost, truncation=truncation, window=args.window, smoothness=args.smoothness,
-        vmax=vmax, lam=lam, neighborhood=args.neighborhood,
-        gradient_threshold=args.gradient_threshold, gradient_penalty=args.gradient_penalty,
+        left,
+        right,
+        dmin=args.min_disparity,
+        dmax=args.max_disparity,
+        n_labels=args.labels,
+        metric=args.cost,
+        truncation=truncation,
+        window=args.window,
+        smoothness=args.smoothness,
+        vmax=vmax,
+        lam=lam,
+        neighborhood=args.neighborhood,
+        gradient_threshold=args.gradient_threshold,
+        gradient_penalty=args.gradient_penalty,
     )
 
 
@@ -149,8 +173,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
     problem = _stereo_problem(args, left, right)
     progress = _Progress(method, args.verbose)
     try:
-        result = solve(problem, method, max_iter=args.max_iter, time_limit=args.time_limit,
-                       callback=progress, **options)
+        result = solve(
+            problem, method, max_iter=args.max_iter, time_limit=args.time_limit, callback=progress, **options
+        )
     finally:
         progress.close()
     disparity = problem.to_disparity(result.labels)
@@ -161,11 +186,14 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if args.json:
         atomic_write_bytes(args.json, result.to_json(include_labels=False).encode())
     e = result.energy
-    print(f"{method}: energy {e.total} (data {e.data} + smoothness {e.smoothness}), "
-          f"{result.iterations} iterations, {result.seconds:.2f}s, {result.status}")
+    print(
+        f"{method}: energy {e.total} (data {e.data} + smoothness {e.smoothness}), "
+        f"{result.iterations} iterations, {result.seconds:.2f}s, {result.status}"
+    )
     if result.message:
         print(f"note: {result.message}")
-    print(f"wrote {out} ({'float pixels' if out.suffix.lower() == '.pfm' else '16-bit, disparity x 256'}) and {vis}")
+    kind = "float pixels" if out.suffix.lower() == ".pfm" else "16-bit, disparity x 256"
+    print(f"wrote {out} ({kind}) and {vis}")
     return 0
 
 
@@ -191,8 +219,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             gt_right = read_disparity(args.gt_right, scale=args.gt_scale) if args.gt_right else None
             masks = compute_masks(gt, gt_right)
     else:
-        raise InputError("give the ground truth: --gt PATH (with --gt-scale for integer images) or --scene NAME")
-    scores = score_disparity(disparity, gt, masks, thresholds=args.thresholds, exclude_invalid=args.exclude_invalid)
+        raise InputError(
+            "give the ground truth: --gt PATH (with --gt-scale for integer images) or --scene NAME"
+        )
+    scores = score_disparity(
+        disparity, gt, masks, thresholds=args.thresholds, exclude_invalid=args.exclude_invalid
+    )
     if args.json:
         print(json.dumps(scores.to_dict(), indent=2))
     else:
@@ -213,24 +245,41 @@ def cmd_demo(args: argparse.Namespace) -> int:
     outdir = Path(args.output) if args.output else None
     if outdir is not None and outdir.exists() and not outdir.is_dir():
         raise InputError(f"{outdir} exists and is not a folder")
-    scenes = [planar_scene((120, 160), n_labels=20, seed=args.seed),
-              random_dot_stereogram((96, 128), n_labels=16, seed=args.seed)]
+    scenes = [
+        planar_scene((120, 160), n_labels=20, seed=args.seed),
+        random_dot_stereogram((96, 128), n_labels=16, seed=args.seed),
+    ]
     methods = [m for m in ("wta", "dp", "icm", "expansion", "swap", "bp", "trws", "sgm") if m in available()]
     rows = [["scene", "method", "energy", "bound", "seconds", "bad>1 nonocc %", "all %", "disc %"]]
     pictures: dict[str, np.ndarray] = {}
     disparities: dict[str, np.ndarray] = {}
     for scene in scenes:
-        problem = stereo_problem(scene.left, scene.right, n_labels=scene.n_labels, metric="bt",
-                                 window=3 if scene.left.ndim == 2 else 1, smoothness="truncated_linear",
-                                 vmax=2, lam=20 if scene.left.ndim == 3 else 400)
+        problem = stereo_problem(
+            scene.left,
+            scene.right,
+            n_labels=scene.n_labels,
+            metric="bt",
+            window=3 if scene.left.ndim == 2 else 1,
+            smoothness="truncated_linear",
+            vmax=2,
+            lam=20 if scene.left.ndim == 3 else 400,
+        )
         for method in methods:
             result = solve(problem, method, time_limit=args.time_limit)
             disp = problem.to_disparity(result.labels)
             s = score_disparity(disp, scene.gt, scene.masks)
-            rows.append([scene.name, method, str(result.energy.total),
-                         "-" if result.lower_bound is None else f"{result.lower_bound:.0f}",
-                         f"{result.seconds:.2f}", f"{s.bad('nonocc'):.2f}", f"{s.bad('all'):.2f}",
-                         f"{s.bad('disc'):.2f}"])
+            rows.append(
+                [
+                    scene.name,
+                    method,
+                    str(result.energy.total),
+                    "-" if result.lower_bound is None else f"{result.lower_bound:.0f}",
+                    f"{result.seconds:.2f}",
+                    f"{s.bad('nonocc'):.2f}",
+                    f"{s.bad('all'):.2f}",
+                    f"{s.bad('disc'):.2f}",
+                ]
+            )
             pictures[f"{scene.name}-{method}.png"] = colorize_disparity(disp, 0, scene.n_labels - 1)
             disparities[f"{scene.name}-{method}.pfm"] = disp
         pictures[f"{scene.name}-left.png"] = scene.left
@@ -268,43 +317,64 @@ def cmd_datasets(args: argparse.Namespace) -> int:
 # --- parser ---------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog=PROG, description="Stereo matching as energy minimisation: solve, score, compare.",
+        prog=PROG,
+        description="Stereo matching as energy minimisation: solve, score, compare.",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("solve", help="compute a disparity map from a rectified pair",
-                       description="Build the energy of a rectified pair and minimise it.")
+    p = sub.add_parser(
+        "solve",
+        help="compute a disparity map from a rectified pair",
+        description="Build the energy of a rectified pair and minimise it.",
+    )
     p.add_argument("left", help="left image (PNG, PGM/PPM, ...)")
     p.add_argument("right", help="right image")
-    p.add_argument("-o", "--output", required=True, help="disparity map: .pfm (float pixels) or .png (16-bit, x256)")
+    p.add_argument(
+        "-o", "--output", required=True, help="disparity map: .pfm (float pixels) or .png (16-bit, x256)"
+    )
     p.add_argument("--vis", help="colour visualisation PNG (default OUTPUT-vis.png)")
     p.add_argument("--json", help="write the result record (energies, history, options) as JSON")
     p.add_argument("-m", "--method", help="solver (see `energy-stereo methods`); default expansion")
     p.add_argument("--max-iter", type=int, help="maximum iterations of the solver")
     p.add_argument("--time-limit", type=float, help="seconds after which the solver stops")
-    p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help="solver option (repeatable)")
+    p.add_argument(
+        "--option", action="append", default=[], metavar="KEY=VALUE", help="solver option (repeatable)"
+    )
     p.add_argument("-v", "--verbose", action="store_true", help="print every iteration")
     _add_energy_args(p)
     p.set_defaults(func=cmd_solve)
 
-    p = sub.add_parser("evaluate", help="score a disparity map against ground truth",
-                       description="Bad-pixel rates (nonocc / all / disc), MAE and RMS.")
+    p = sub.add_parser(
+        "evaluate",
+        help="score a disparity map against ground truth",
+        description="Bad-pixel rates (nonocc / all / disc), MAE and RMS.",
+    )
     p.add_argument("disparity", help="disparity map (.pfm, or an integer image with --disp-scale)")
-    p.add_argument("--disp-scale", type=float, help="stored = disparity x scale, for integer images (e.g. 256)")
+    p.add_argument(
+        "--disp-scale", type=float, help="stored = disparity x scale, for integer images (e.g. 256)"
+    )
     p.add_argument("--gt", help="ground-truth disparity map")
     p.add_argument("--gt-scale", type=float, help="scale of an integer ground truth (e.g. 16 for tsukuba)")
     p.add_argument("--gt-right", help="right-view ground truth, to compute occlusion masks")
-    p.add_argument("--mask", action="append", default=[], metavar="NAME=PATH",
-                   help="evaluation region (255 = in), e.g. nonocc=nonocc.png (repeatable)")
+    p.add_argument(
+        "--mask",
+        action="append",
+        default=[],
+        metavar="NAME=PATH",
+        help="evaluation region (255 = in), e.g. nonocc=nonocc.png (repeatable)",
+    )
     p.add_argument("--scene", help="a Middlebury set by name instead of --gt (e.g. tsukuba)")
     p.add_argument("--thresholds", type=float, nargs="+", default=[0.5, 1.0, 2.0, 4.0])
     p.add_argument("--exclude-invalid", action="store_true", help="leave invalid pixels out of the rates")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=cmd_evaluate)
 
-    p = sub.add_parser("demo", help="run the solvers on built-in synthetic scenes",
-                       description="Solve and score built-in synthetic scenes with exact ground truth.")
+    p = sub.add_parser(
+        "demo",
+        help="run the solvers on built-in synthetic scenes",
+        description="Solve and score built-in synthetic scenes with exact ground truth.",
+    )
     p.add_argument("-o", "--output", help="folder for disparity maps and pictures")
     p.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
     p.add_argument("--time-limit", type=float, default=60.0, help="seconds per solver (default 60)")

@@ -61,9 +61,7 @@ def _check_pair(left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.nda
     return left, right
 
 
-def disparity_range(
-    dmin: int = 0, dmax: int | None = None, n_labels: int | None = None
-) -> np.ndarray:
+def disparity_range(dmin: int = 0, dmax: int | None = None, n_labels: int | None = None) -> np.ndarray:
     """The integer disparities ``dmin .. dmax`` of the labels (one of dmax, n_labels given)."""
     if (dmax is None) == (n_labels is None):
         raise InputError("give exactly one of dmax and n_labels")
@@ -116,8 +114,10 @@ def _shift_cost(
             raise InputError(f"out_of_image cost must be a finite number >= 0, got {fill}")
     if truncation is not None and (not np.isfinite(truncation) or truncation < 0):
         raise InputError(f"truncation must be a finite number >= 0, got {truncation}")
-    integer = left.dtype.kind in "iu" and float(fill).is_integer() and (
-        truncation is None or float(truncation).is_integer()
+    integer = (
+        left.dtype.kind in "iu"
+        and float(fill).is_integer()
+        and (truncation is None or float(truncation).is_integer())
     )
     work = np.int64 if integer else np.float64
     lw, rw = left.astype(work), right.astype(work)
@@ -128,9 +128,19 @@ def _shift_cost(
         lo1 = hi1 = lo2 = hi2 = lw
     volume = np.empty((height, width, len(disparities)), dtype=dtype)
     shifted_cost(
-        lw, rw, lo1, hi1, lo2, hi2, np.ascontiguousarray(disparities, dtype=np.int64),
-        METRICS.index(metric), work(fill), work(0 if truncation is None else truncation),
-        truncation is not None, out_of_image == "clamp", volume,
+        lw,
+        rw,
+        lo1,
+        hi1,
+        lo2,
+        hi2,
+        np.ascontiguousarray(disparities, dtype=np.int64),
+        METRICS.index(metric),
+        work(fill),
+        work(0 if truncation is None else truncation),
+        truncation is not None,
+        out_of_image == "clamp",
+        volume,
     )
     return volume
 
@@ -138,9 +148,11 @@ def _shift_cost(
 def _resolve_dtype(left: np.ndarray, dtype, truncation, fill) -> np.dtype:
     if dtype is not None:
         return np.dtype(dtype)
-    exact = np.issubdtype(left.dtype, np.integer) and (
-        truncation is None or float(truncation).is_integer()
-    ) and (isinstance(fill, str) or float(fill).is_integer())
+    exact = (
+        np.issubdtype(left.dtype, np.integer)
+        and (truncation is None or float(truncation).is_integer())
+        and (isinstance(fill, str) or float(fill).is_integer())
+    )
     return np.dtype(np.int32 if exact else np.float32)
 
 
@@ -332,13 +344,23 @@ def cost_volume(
     disparities = disparity_range(dmin, dmax, n_labels)
     if metric in ("absolute", "squared"):
         volume = pixel_cost(
-            left, right, disparities, metric=metric, truncation=truncation,
-            out_of_image=out_of_image, dtype=dtype,
+            left,
+            right,
+            disparities,
+            metric=metric,
+            truncation=truncation,
+            out_of_image=out_of_image,
+            dtype=dtype,
         )
     elif metric in ("bt", "bt_squared"):
         volume = birchfield_tomasi(
-            left, right, disparities, squared=metric == "bt_squared", truncation=truncation,
-            out_of_image=out_of_image, dtype=dtype,
+            left,
+            right,
+            disparities,
+            squared=metric == "bt_squared",
+            truncation=truncation,
+            out_of_image=out_of_image,
+            dtype=dtype,
         )
     else:
         raise InputError(f"unknown matching cost {metric!r}; valid: {', '.join(METRICS)}")

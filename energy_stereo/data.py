@@ -159,8 +159,10 @@ def data_root() -> Path:
     root = find_data_root()
     if root is None:
         env = os.environ.get("ENERGY_STEREO_DATA")
-        where = f"ENERGY_STEREO_DATA={env!r} holds no Middlebury sets" if env else (
-            "set ENERGY_STEREO_DATA to the folder holding the Middlebury sets"
+        where = (
+            f"ENERGY_STEREO_DATA={env!r} holds no Middlebury sets"
+            if env
+            else ("set ENERGY_STEREO_DATA to the folder holding the Middlebury sets")
         )
         raise InputError(f"Middlebury data not found: {where}")
     return root
@@ -193,7 +195,11 @@ def parse_calib(path: Path | str) -> dict[str, Any]:
                 number = float(value)
             except ValueError:
                 raise InputError(f"{path}: cannot parse {key!r} = {value!r}") from None
-            calib[key] = int(number) if number.is_integer() and key in ("width", "height", "ndisp", "isint", "vmin", "vmax") else number
+            calib[key] = (
+                int(number)
+                if number.is_integer() and key in ("width", "height", "ndisp", "isint", "vmin", "vmax")
+                else number
+            )
     return calib
 
 
@@ -222,7 +228,11 @@ def load_middlebury(
         raise InputError(f"Middlebury set {name!r} not found at {base}")
     left, right = read_image(base / info.left), read_image(base / info.right)
     gt = read_disparity(base / info.gt, scale=info.scale)
-    gt_right = read_disparity(base / info.gt_right, scale=info.scale) if info.gt_right and (base / info.gt_right).exists() else None
+    gt_right = (
+        read_disparity(base / info.gt_right, scale=info.scale)
+        if info.gt_right and (base / info.gt_right).exists()
+        else None
+    )
     calib: dict[str, Any] = {}
     n_labels = info.n_labels
     masks: dict[str, np.ndarray] = {}
@@ -244,8 +254,16 @@ def load_middlebury(
         masks = compute_masks(gt, gt_right, **info.mask_options())
         source = "computed"
     return Scene(
-        name=key, left=left, right=right, gt=gt, gt_right=gt_right, masks=masks,
-        n_labels=n_labels, mask_source=source, calib=calib, path=base,
+        name=key,
+        left=left,
+        right=right,
+        gt=gt,
+        gt_right=gt_right,
+        masks=masks,
+        n_labels=n_labels,
+        mask_source=source,
+        calib=calib,
+        path=base,
     )
 
 
@@ -337,7 +355,9 @@ def compute_masks(
     return {"nonocc": nonocc, "all": valid, "disc": jumps & nonocc}
 
 
-def mask_agreement(shipped: dict[str, np.ndarray], computed: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
+def mask_agreement(
+    shipped: dict[str, np.ndarray], computed: dict[str, np.ndarray]
+) -> dict[str, dict[str, float]]:
     """How well computed masks match shipped ones: pixel agreement (%) and IoU per region."""
     out = {}
     for name in shipped:

@@ -127,9 +127,7 @@ class Smoothness:
 
     def __post_init__(self) -> None:
         if self.kind not in SMOOTHNESS_KINDS:
-            raise InputError(
-                f"unknown smoothness {self.kind!r}; valid: {', '.join(SMOOTHNESS_KINDS)}"
-            )
+            raise InputError(f"unknown smoothness {self.kind!r}; valid: {', '.join(SMOOTHNESS_KINDS)}")
         truncated = self.kind.startswith("truncated_")
         if truncated:
             if self.truncation is None or not np.isfinite(self.truncation):
@@ -263,9 +261,7 @@ class Smoothness:
 def _table_is_semimetric(table: np.ndarray) -> bool:
     diag = np.diagonal(table)
     off = table[~np.eye(table.shape[0], dtype=bool)]
-    return bool(
-        np.array_equal(table, table.T) and np.all(diag == 0) and np.all(off > 0)
-    )
+    return bool(np.array_equal(table, table.T) and np.all(diag == 0) and np.all(off > 0))
 
 
 def _table_is_metric(table: np.ndarray) -> bool:
@@ -387,9 +383,7 @@ class Problem:
             raise InputError(f"data costs must be integer or float, got dtype {unary.dtype}")
         if np.issubdtype(unary.dtype, np.floating):
             if not np.all(np.isfinite(unary)):
-                raise InputError(
-                    "data costs must be finite (no NaN or inf); use a large finite cost instead"
-                )
+                raise InputError("data costs must be finite (no NaN or inf); use a large finite cost instead")
             if unary.dtype != np.float64:
                 unary = unary.astype(np.float32)
         elif unary.dtype == np.uint64 or unary.dtype.itemsize > 8:
@@ -721,7 +715,11 @@ class Problem:
         }
 
     def __repr__(self) -> str:
-        kind = f"grid {self._shape[0]}x{self._shape[1]}, {self._neighborhood}-connected" if self.is_grid else f"graph of {self._shape[0]} nodes, {self.n_edges} edges"
+        kind = (
+            f"grid {self._shape[0]}x{self._shape[1]}, {self._neighborhood}-connected"
+            if self.is_grid
+            else f"graph of {self._shape[0]} nodes, {self.n_edges} edges"
+        )
         return (
             f"Problem({kind}, {self.n_labels} labels, V={self._smoothness.describe()}, "
             f"lambda={self._lam}{', weighted' if self._weighted else ''})"

@@ -92,7 +92,10 @@ class Scores:
                 + [f"{score.mae:.3f}", f"{score.rms:.3f}", str(score.n_pixels), str(score.n_invalid)]
             )
         widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
-        lines = ["  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))) for r in rows]
+        lines = [
+            "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths)))
+            for r in rows
+        ]
         return "\n".join(lines)
 
 

@@ -95,7 +95,9 @@ def _parse_pnm(data: bytes, name: str) -> np.ndarray:
     count = width * height * channels
     if magic in (b"P5", b"P6"):
         pos += 1  # the single whitespace byte that ends the header
-        raw = np.frombuffer(data, dtype=dtype, count=-1, offset=pos) if len(data) > pos else np.array([], dtype)
+        raw = (
+            np.frombuffer(data, dtype=dtype, count=-1, offset=pos) if len(data) > pos else np.array([], dtype)
+        )
         if raw.size < count:
             raise InputError(f"{name}: truncated PNM data ({raw.size} of {count} samples)")
         values = raw[:count]
@@ -221,7 +223,9 @@ def read_image(path: PathLike) -> np.ndarray:
         return read_pfm(path)
     data = _read_bytes(path)
     # Pillow reduces 16-bit colour PNGs to 8 bits; OpenCV keeps them
-    deep_colour_png = data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 25 and data[24] == 16 and data[25] in (2, 6)
+    deep_colour_png = (
+        data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 25 and data[24] == 16 and data[25] in (2, 6)
+    )
     image = None if deep_colour_png else _decode_with_pillow(data)
     if image is not None:
         return image

@@ -68,8 +68,13 @@ def stereo_problem(
         raise InputError("choose either gradient weights or contrast weights, not both")
     disparities = disparity_range(dmin, dmax, n_labels)
     volume = cost_volume(
-        left, right, dmin=int(disparities[0]), dmax=int(disparities[-1]), metric=metric,
-        truncation=truncation, window=window,
+        left,
+        right,
+        dmin=int(disparities[0]),
+        dmax=int(disparities[-1]),
+        metric=metric,
+        truncation=truncation,
+        window=window,
     )
     smooth = make_smoothness(smoothness, vmax if smoothness.startswith("truncated_") else None)
     weights = None
@@ -78,8 +83,17 @@ def stereo_problem(
     elif contrast_sigma is not None:
         weights = contrast_weights(left, contrast_sigma, neighborhood=neighborhood)
     return Problem(
-        volume, smooth, lam, neighborhood=neighborhood, weights=weights,
+        volume,
+        smooth,
+        lam,
+        neighborhood=neighborhood,
+        weights=weights,
         label_values=disparities.astype(np.float64),
-        info={"dmin": int(disparities[0]), "dmax": int(disparities[-1]), "metric": metric,
-              "truncation": truncation, "window": window},
+        info={
+            "dmin": int(disparities[0]),
+            "dmax": int(disparities[-1]),
+            "metric": metric,
+            "truncation": truncation,
+            "window": window,
+        },
     )

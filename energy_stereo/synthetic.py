@@ -56,7 +56,7 @@ def _sample(texture: np.ndarray, ys: np.ndarray, xs: np.ndarray, order: int, mar
 
 
 def _inside(support: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-    height, width = support.shape
+    _height, width = support.shape
     col = np.floor(xs + 0.5).astype(np.int64)
     ok = (col >= 0) & (col < width)
     result = np.zeros(xs.shape, dtype=bool)
@@ -65,7 +65,13 @@ def _inside(support: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
 
 
 def render_scene(
-    layers: list[Layer], shape: tuple[int, int], *, name: str = "synthetic", order: int = 3, margin: int = 0, n_labels: int = 0
+    layers: list[Layer],
+    shape: tuple[int, int],
+    *,
+    name: str = "synthetic",
+    order: int = 3,
+    margin: int = 0,
+    n_labels: int = 0,
 ) -> Scene:
     """Render the left and right views, both ground truths and exact masks of ``layers``.
 
@@ -96,7 +102,7 @@ def render_scene(
     gt_left, k_left, _ = view(False)
     gt_right, k_right, x_right = view(True)
     images = []
-    for disp, owner, lx in ((gt_left, k_left, xs), (gt_right, k_right, x_right)):
+    for _disp, owner, lx in ((gt_left, k_left, xs), (gt_right, k_right, x_right)):
         img = np.zeros((height, width, layers[0].texture.shape[2]))
         for k, layer in enumerate(layers):
             sel = owner == k
@@ -113,8 +119,14 @@ def render_scene(
     masks = compute_masks(gt_left.astype(np.float32), occluded=~visible)
     left, right = (im[:, :, 0] if im.shape[2] == 1 else im for im in images)
     return Scene(
-        name=name, left=left, right=right, gt=gt_left.astype(np.float32), gt_right=gt_right,
-        masks=masks, n_labels=n_labels or int(np.ceil(np.nanmax(gt_left))) + 1, mask_source="exact",
+        name=name,
+        left=left,
+        right=right,
+        gt=gt_left.astype(np.float32),
+        gt_right=gt_right,
+        masks=masks,
+        n_labels=n_labels or int(np.ceil(np.nanmax(gt_left))) + 1,
+        mask_source="exact",
     )
 
 
@@ -174,7 +186,9 @@ def _smooth_texture(rng: np.random.Generator, height: int, width: int, channels:
     """Band-limited colour noise (fine detail plus coarse blobs), values in [0, 255]."""
     fine = ndimage.gaussian_filter(rng.random((height, width, channels)), sigma=(0.9, 0.9, 0))
     coarse = ndimage.gaussian_filter(rng.random((height, width, channels)), sigma=(6, 6, 0))
-    tex = 0.6 * (fine - fine.mean()) / (fine.std() + 1e-12) + 0.4 * (coarse - coarse.mean()) / (coarse.std() + 1e-12)
+    tex = 0.6 * (fine - fine.mean()) / (fine.std() + 1e-12) + 0.4 * (coarse - coarse.mean()) / (
+        coarse.std() + 1e-12
+    )
     base = rng.uniform(70, 180, size=channels)
     return np.clip(base + 45.0 * tex, 0, 255)
 

@@ -55,7 +55,12 @@ class HistoryPoint:
     bound: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {"iteration": self.iteration, "seconds": self.seconds, "energy": self.energy, "bound": self.bound}
+        return {
+            "iteration": self.iteration,
+            "seconds": self.seconds,
+            "energy": self.energy,
+            "bound": self.bound,
+        }
 
 
 @dataclass(frozen=True)
@@ -256,7 +261,14 @@ class Run:
         self.last_energy = energy
         seconds = self.elapsed()
         self.history.append(HistoryPoint(iteration, seconds, energy.total, bound))
-        logger.debug("%s iteration %d: energy %s bound %s (%.3fs)", self.method, iteration, energy.total, bound, seconds)
+        logger.debug(
+            "%s iteration %d: energy %s bound %s (%.3fs)",
+            self.method,
+            iteration,
+            energy.total,
+            bound,
+            seconds,
+        )
         if self.callback is not None:
             view = np.array(labels, dtype=np.int64)
             view.setflags(write=False)
@@ -398,7 +410,10 @@ def solve(
         raise InputError(f"solve() needs an energy_stereo.Problem, got {type(problem).__name__}")
     if callable(method):
         spec = SolverSpec(
-            getattr(method, "__name__", "custom"), method, _options_of(method), "wta",
+            getattr(method, "__name__", "custom"),
+            method,
+            _options_of(method),
+            "wta",
             (inspect.getdoc(method) or "").split("\n", 1)[0],
         )
     else:
@@ -439,8 +454,12 @@ def solve(
         seconds=seconds,
         status=status,
         message=outcome.message,
-        options={"init": init if isinstance(init, (str, type(None))) else "array",
-                 "max_iter": max_iter, "time_limit": time_limit, **merged},
+        options={
+            "init": init if isinstance(init, (str, type(None))) else "array",
+            "max_iter": max_iter,
+            "time_limit": time_limit,
+            **merged,
+        },
         history=run.history,
         info=outcome.info,
         problem=problem.describe(),

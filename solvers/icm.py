@@ -73,9 +73,7 @@ def _colour_classes(problem) -> list[np.ndarray]:
 
 
 @register("icm", init="wta", monotone=True)
-def iterated_conditional_modes(
-    problem, labels, run: Run, *, schedule: str = "sequential"
-) -> Outcome:
+def iterated_conditional_modes(problem, labels, run: Run, *, schedule: str = "sequential") -> Outcome:
     """Iterated conditional modes (Besag 1986): each node takes its best label given its neighbours.
 
     Every change strictly lowers the energy, so the energy never increases and the method stops
@@ -108,11 +106,15 @@ def iterated_conditional_modes(
     adj = adjacency(problem)
     args = (
         np.ascontiguousarray(problem.unary_flat(), dtype=dtype),
-        adj.indptr, adj.nbr, adj.cost, adj.first,
+        adj.indptr,
+        adj.nbr,
+        adj.cost,
+        adj.first,
         np.ascontiguousarray(problem.V, dtype=dtype),
         flat,
     )
     if schedule == "sequential":
+
         def sweep() -> int:
             return _sequential_sweep(*args)
     else:

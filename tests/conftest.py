@@ -9,7 +9,9 @@ from energy_stereo.data import find_data_root
 
 def pytest_addoption(parser):
     parser.addoption(
-        "--run-slow", action="store_true", default=False,
+        "--run-slow",
+        action="store_true",
+        default=False,
         help="also run the tests marked slow (real data, long runs); CI does",
     )
 
@@ -29,7 +31,7 @@ def pytest_collection_modifyitems(config, items):
 def data_root():
     root = find_data_root()
     if root is None:
-        pytest.skip("Middlebury data not found: set ENERGY_STEREO_DATA or place shared/data/middlebury beside the repo")
+        pytest.skip(
+            "Middlebury data not found: set ENERGY_STEREO_DATA or put shared/data/middlebury beside the repo"
+        )
     return root
-
-

@@ -44,7 +44,9 @@ def random_grid_problem(
     if weighted:
         dirs = ((0, 1), (1, 0), (1, 1), (1, -1))[: 2 if neighborhood == 4 else 4]
         weights = [
-            rng.integers(1, 4, size=(h - dy, w - abs(dx))) if integer else rng.random((h - dy, w - abs(dx))) * 3
+            rng.integers(1, 4, size=(h - dy, w - abs(dx)))
+            if integer
+            else rng.random((h - dy, w - abs(dx))) * 3
             for dy, dx in dirs
         ]
     if lam is None:

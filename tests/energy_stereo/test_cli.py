@@ -21,10 +21,23 @@ def pair(tmp_path):
 
 
 def test_solve_writes_disparity_and_picture(pair, tmp_path, capsys):
-    left, right, scene = pair
+    left, right, _scene = pair
     out = tmp_path / "disp.pfm"
-    code = main(["solve", str(left), str(right), "-o", str(out), "--max-disparity", "11", "-m", "dp",
-                 "--json", str(tmp_path / "r.json")])
+    code = main(
+        [
+            "solve",
+            str(left),
+            str(right),
+            "-o",
+            str(out),
+            "--max-disparity",
+            "11",
+            "-m",
+            "dp",
+            "--json",
+            str(tmp_path / "r.json"),
+        ]
+    )
     assert code == 0
     disp = read_disparity(out)
     assert disp.shape == (40, 56) and np.nanmax(disp) <= 11
@@ -33,14 +46,30 @@ def test_solve_writes_disparity_and_picture(pair, tmp_path, capsys):
     assert record["method"] == "dp" and record["energy"]["total"] > 0
     assert "dp: energy" in capsys.readouterr().out
     # 16-bit PNG output
-    assert main(["solve", str(left), str(right), "-o", str(tmp_path / "d.png"), "--labels", "12", "-m", "icm",
-                 "--option", "schedule=checkerboard"]) == 0
+    assert (
+        main(
+            [
+                "solve",
+                str(left),
+                str(right),
+                "-o",
+                str(tmp_path / "d.png"),
+                "--labels",
+                "12",
+                "-m",
+                "icm",
+                "--option",
+                "schedule=checkerboard",
+            ]
+        )
+        == 0
+    )
     png = read_disparity(tmp_path / "d.png", scale=256)  # 0 stores "invalid" (and disparity 0)
     assert png.shape == (40, 56) and np.nanmin(png) >= 1 / 256 and np.nanmax(png) <= 11
 
 
 def test_evaluate_prints_table(pair, tmp_path, capsys):
-    left, right, scene = pair
+    _left, _right, scene = pair
     from energy_stereo import write_disparity
 
     write_disparity(tmp_path / "gt.pfm", scene.gt)
@@ -79,7 +108,12 @@ def test_mismatched_and_unreadable_inputs(pair, tmp_path, capsys):
     write_image(small, np.zeros((10, 10), np.uint8))
     assert main(["solve", str(left), str(small), "-o", str(tmp_path / "x.pfm"), "--labels", "4"]) == 2
     assert "differ in size" in capsys.readouterr().err
-    assert main(["solve", str(tmp_path / "none.png"), str(right), "-o", str(tmp_path / "x.pfm"), "--labels", "4"]) == 2
+    assert (
+        main(
+            ["solve", str(tmp_path / "none.png"), str(right), "-o", str(tmp_path / "x.pfm"), "--labels", "4"]
+        )
+        == 2
+    )
     assert "no such file" in capsys.readouterr().err
     assert main(["solve", str(left), str(right), "-o", str(tmp_path / "x.tiff"), "--labels", "4"]) == 2
     assert ".pfm" in capsys.readouterr().err

@@ -32,13 +32,15 @@ def test_ground_truth_warps_right_onto_left(data_root):
     # the stated scales are right: warping the right image by GT explains the left image
     for name in ("tsukuba", "venus", "teddy", "cones", "art", "adirondack"):
         s = load_middlebury(name, data_root)
-        h, w = s.shape
+        _h, w = s.shape
         m = s.masks["nonocc"]
         ys, xs = np.nonzero(m)
         xr = np.rint(xs - s.gt[ys, xs]).astype(int)
         ok = (xr >= 0) & (xr < w)
         diff = np.abs(s.left[ys[ok], xs[ok]].astype(int) - s.right[ys[ok], xr[ok]].astype(int)).mean()
-        shuffled = np.abs(s.left[ys[ok], xs[ok]].astype(int) - s.right[ys[ok], np.clip(xr[ok] + 7, 0, w - 1)].astype(int)).mean()
+        shuffled = np.abs(
+            s.left[ys[ok], xs[ok]].astype(int) - s.right[ys[ok], np.clip(xr[ok] + 7, 0, w - 1)].astype(int)
+        ).mean()
         assert diff < 0.5 * shuffled, name
 
 
@@ -51,9 +53,15 @@ def test_2014_layout(data_root):
     assert np.array_equal(s.masks["all"], np.isfinite(s.gt))
 
 
-@pytest.mark.parametrize("name, nonocc_iou, disc_iou", [
-    ("tsukuba", 0.98, 0.88), ("venus", 0.99, 0.75), ("teddy", 0.98, 0.85), ("cones", 0.97, 0.80),
-])
+@pytest.mark.parametrize(
+    "name, nonocc_iou, disc_iou",
+    [
+        ("tsukuba", 0.98, 0.88),
+        ("venus", 0.99, 0.75),
+        ("teddy", 0.98, 0.85),
+        ("cones", 0.97, 0.80),
+    ],
+)
 def test_computed_masks_agree_with_shipped(data_root, name, nonocc_iou, disc_iou):
     scene = load_middlebury(name, data_root)
     assert scene.mask_source == "shipped"

@@ -14,8 +14,13 @@ from energy_stereo.energy import grid_edge_slices
 def naive_energy(problem: Problem, labels: np.ndarray):
     """Loop-over-pixels energy of a grid problem (independent of the vectorised evaluator)."""
     h, w = problem.shape
-    data = sum(int(problem.unary[y, x, labels[y, x]]) if problem.is_integer else float(problem.unary[y, x, labels[y, x]])
-               for y in range(h) for x in range(w))
+    data = sum(
+        int(problem.unary[y, x, labels[y, x]])
+        if problem.is_integer
+        else float(problem.unary[y, x, labels[y, x]])
+        for y in range(h)
+        for x in range(w)
+    )
     smooth = 0
     for k, (dy, dx) in enumerate(problem.directions):
         s, _ = grid_edge_slices((dy, dx), h, w)
@@ -119,7 +124,7 @@ class TestProblem:
     def test_edges_match_directions(self):
         rng = np.random.default_rng(1)
         p = random_grid_problem(rng, (3, 4), 3, neighborhood=8)
-        src, dst, w = p.edges()
+        src, dst, _w = p.edges()
         assert len(src) == 3 * 3 + 2 * 4 + 2 * 2 * 3 == p.n_edges
         # each pair of nodes is an 8-neighbour pair, listed once
         ys, xs = np.divmod(src, 4)
@@ -176,7 +181,9 @@ class TestEvaluate:
         rng = np.random.default_rng(3)
         grid = random_grid_problem(rng, (3, 3), 3, Smoothness.linear(), 4)
         src, dst, w = grid.edges()
-        graph = Problem.from_edges(grid.unary_flat(), np.stack([src, dst], 1), Smoothness.linear(), grid.lam, edge_weights=w)
+        graph = Problem.from_edges(
+            grid.unary_flat(), np.stack([src, dst], 1), Smoothness.linear(), grid.lam, edge_weights=w
+        )
         g = nx.Graph()
         for i in range(9):
             g.add_node(i, unary=grid.unary_flat()[i])

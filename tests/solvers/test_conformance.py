@@ -8,6 +8,7 @@ limits and callbacks, untouched inputs, and serialisable results.
 
 from __future__ import annotations
 
+import itertools
 import json
 
 import numpy as np
@@ -44,8 +45,12 @@ def chain_optimum(problem: Problem) -> int:
     """Sum over rows of the exact minimum of each row's horizontal chain energy."""
     total = 0
     for y in range(problem.shape[0]):
-        row = Problem(problem.unary[y : y + 1], problem.smoothness, problem.lam,
-                      weights={"horizontal": problem.weights[0][y : y + 1]})
+        row = Problem(
+            problem.unary[y : y + 1],
+            problem.smoothness,
+            problem.lam,
+            weights={"horizontal": problem.weights[0][y : y + 1]},
+        )
         total += brute_force(row)[0]
     return total
 
@@ -53,8 +58,12 @@ def chain_optimum(problem: Problem) -> int:
 def chain_energy(problem: Problem, labels: np.ndarray) -> int:
     total = 0
     for y in range(problem.shape[0]):
-        row = Problem(problem.unary[y : y + 1], problem.smoothness, problem.lam,
-                      weights={"horizontal": problem.weights[0][y : y + 1]})
+        row = Problem(
+            problem.unary[y : y + 1],
+            problem.smoothness,
+            problem.lam,
+            weights={"horizontal": problem.weights[0][y : y + 1]},
+        )
         total += evaluate(row, labels[y : y + 1]).total
     return total
 
@@ -91,7 +100,7 @@ def test_conformance(method, case, neighborhood):
             assert chain_energy(problem, labels) == chain_optimum(problem)
         if spec.monotone:
             energies = [h.energy for h in result.history]
-            assert all(b <= a for a, b in zip(energies, energies[1:]))
+            assert all(b <= a for a, b in itertools.pairwise(energies))
 
 
 @pytest.mark.parametrize("method", [m for m in METHODS if get_solver(m).takes_init])
@@ -161,7 +170,7 @@ def test_float_problems(method):
 
 def test_front_door_errors():
     problem = make_problem("potts", 4, 0)
-    with pytest.raises(OptionError, match="available: .*dp.*icm.*wta"):
+    with pytest.raises(OptionError, match=r"available: .*dp.*icm.*wta"):
         solve(problem, "nonsense")
     with pytest.raises(OptionError, match="valid: schedule"):
         solve(problem, "icm", colour=2)

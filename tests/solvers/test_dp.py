@@ -24,8 +24,16 @@ def run_kernel(m, c, smooth: Smoothness, n):
     table = np.ascontiguousarray(smooth.table(n), dtype=m.dtype)
     out = np.empty_like(m)
     trunc = m.dtype.type(smooth.truncation or 0)
-    min_convolve(m, m.dtype.type(c), KIND_CODES[smooth.kind], trunc, table, out,
-                 np.empty(n, np.int64), np.empty(n + 1, np.float64))
+    min_convolve(
+        m,
+        m.dtype.type(c),
+        KIND_CODES[smooth.kind],
+        trunc,
+        table,
+        out,
+        np.empty(n, np.int64),
+        np.empty(n + 1, np.float64),
+    )
     return out, table
 
 
@@ -68,7 +76,9 @@ def test_dp_exact_on_chains(kind):
     rng = np.random.default_rng(abs(hash(kind)) % 2**32)
     for _ in range(8):
         n_labels, width = 4, 6
-        smooth = Smoothness.from_table(random_table(rng, n_labels)) if kind == "table" else SMOOTHNESS_CASES[kind]
+        smooth = (
+            Smoothness.from_table(random_table(rng, n_labels)) if kind == "table" else SMOOTHNESS_CASES[kind]
+        )
         unary = rng.integers(0, 30, size=(1, width, n_labels)).astype(np.int32)
         weights = {"horizontal": rng.integers(0, 4, size=(1, width - 1))}
         problem = Problem(unary, smooth, int(rng.integers(1, 6)), weights=weights)

@@ -30,7 +30,7 @@ def test_wta_and_dp_on_tsukuba(tsukuba):
 
 
 def test_icm_on_tsukuba(tsukuba):
-    problem, scene = tsukuba
+    problem, _scene = tsukuba
     icm = solve(problem, "icm")
     # ICM from WTA: well above expansion's 370,825, well below WTA's 8,330,840 (MRF 2.x: 2,412,321)
     assert 2_000_000 < icm.energy.total < 3_000_000
