@@ -82,9 +82,9 @@ def min_convolve(m, c, kind, trunc, table, out, v, z):  # pragma: no cover - com
             while True:
                 p = v[k]
                 s = ((m[q] + c * q * q) - (m[p] + c * p * p)) / (2.0 * c * (q - p))
-                if s > z[k]:
+                if s > z[k] or k == 0:  # k == 0 guards against NaN or -inf from extreme values
                     break
-                k -= 1  # z[0] = -inf stops this at k = 0
+                k -= 1
             k += 1
             v[k] = q
             z[k] = s

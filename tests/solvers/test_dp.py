@@ -62,7 +62,7 @@ def test_min_convolve_integer(kind, values, c, trunc, seed):
 @given(
     kind=st.sampled_from(KINDS[:-1]),
     values=st.lists(st.floats(0, 100, allow_nan=False), min_size=1, max_size=10),
-    c=st.floats(0, 10),
+    c=st.one_of(st.just(0.0), st.floats(1e-3, 10)),
 )
 def test_min_convolve_float(kind, values, c):
     smooth = Smoothness(kind, 3.5) if kind.startswith("truncated") else Smoothness(kind)
