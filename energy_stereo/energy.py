@@ -32,6 +32,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba as nb
 import numpy as np
 
 from .errors import InputError
@@ -43,6 +44,7 @@ __all__ = [
     "Problem",
     "Smoothness",
     "evaluate",
+    "evaluate_change",
     "grid_directions",
     "grid_edge_slices",
 ]
@@ -289,6 +291,12 @@ class EnergyTerms:
     def to_dict(self) -> dict[str, int | float]:
         return {"data": self.data, "smoothness": self.smoothness, "total": self.total}
 
+    def __add__(self, other: EnergyTerms) -> EnergyTerms:
+        """Term-wise sum, e.g. an energy plus an :func:`evaluate_change`."""
+        return EnergyTerms(
+            self.data + other.data, self.smoothness + other.smoothness, self.total + other.total
+        )
+
 
 class Problem:
     """An immutable MRF energy: data costs, smoothness, ``lambda`` and the graph.
@@ -334,6 +342,7 @@ class Problem:
         "_directions",
         "_edge_cache",
         "_frozen",
+        "_incidence",
         "_is_integer",
         "_lam",
         "_neighborhood",
@@ -406,6 +415,7 @@ class Problem:
             self.label_values = _readonly(values)
         self.info = dict(info or {})
         self._edge_cache = None
+        self._incidence = None
 
     def _finish(self) -> None:
         weights_integer = all(np.issubdtype(w.dtype, np.integer) for w in self._weights)
@@ -677,6 +687,32 @@ class Problem:
             object.__setattr__(self, "_edge_cache", cache)  # a cache, not a change of value
         return self._edge_cache
 
+    def incidence(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Edges at every node in CSR form ``(indptr, other_end, weight, first)``, cached.
+
+        The edges of node ``p`` are ``indptr[p]:indptr[p+1]``; ``first`` is True where ``p`` is
+        the edge's first end (the pairwise term reads ``V[l_p, l_q]``), False where it is the
+        second (``V[l_q, l_p]``).
+        """
+        if self._incidence is None:
+            src, dst, weight = self.edges()
+            n = self.n_nodes
+            node = np.concatenate([src, dst])
+            order = np.argsort(node, kind="stable")
+            indptr = np.zeros(n + 1, dtype=np.int64)
+            np.cumsum(np.bincount(node, minlength=n), out=indptr[1:])
+            cache = tuple(
+                _readonly(a)
+                for a in (
+                    indptr,
+                    np.concatenate([dst, src])[order],
+                    np.concatenate([weight, weight])[order],
+                    np.concatenate([np.ones(len(src), bool), np.zeros(len(dst), bool)])[order],
+                )
+            )
+            object.__setattr__(self, "_incidence", cache)  # a cache, not a change of value
+        return self._incidence
+
     def unary_flat(self) -> np.ndarray:
         """Data costs as ``(N, L)`` (a read-only view)."""
         return self._unary.reshape(self.n_nodes, self.n_labels)
@@ -793,6 +829,67 @@ def evaluate(problem: Problem, labels: np.ndarray) -> EnergyTerms:
     else:
         src, dst, weight = problem.edges()
         smooth += (weight * table[labels[src], labels[dst]]).sum(dtype=acc)
+    smoothness = problem.lam * _as_number(smooth, integer)
+    data_value = _as_number(data, integer)
+    return EnergyTerms(data_value, smoothness, data_value + smoothness)
+
+
+@nb.njit(cache=True)
+def _change_kernel(unary, table, indptr, other, weight, first, old, new, nodes, changed):  # pragma: no cover
+    """Data and (unscaled) smoothness change when ``nodes`` go from ``old`` to ``new`` labels."""
+    data = unary[0, 0] - unary[0, 0]
+    smooth = table[0, 0] * 0
+    for k in range(nodes.shape[0]):
+        p = nodes[k]
+        data += unary[p, new[p]] - unary[p, old[p]]
+        for e in range(indptr[p], indptr[p + 1]):
+            q = other[e]
+            if changed[q] and q < p:
+                continue  # both ends moved: counted once, from the smaller node
+            if first[e]:
+                smooth += weight[e] * (table[new[p], new[q]] - table[old[p], old[q]])
+            else:
+                smooth += weight[e] * (table[new[q], new[p]] - table[old[q], old[p]])
+    return data, smooth
+
+
+def evaluate_change(
+    problem: Problem, labels: np.ndarray, nodes: np.ndarray, values: np.ndarray
+) -> EnergyTerms:
+    """The exact change of energy when ``nodes`` (flat indices) take the labels ``values``.
+
+    ``evaluate(problem, changed) == evaluate(problem, labels) + evaluate_change(...)`` term by
+    term, computed in time proportional to the changed nodes and their edges: what move-making
+    solvers need after every move. ``labels`` is not modified.
+    """
+    old = check_labels(problem, labels).reshape(-1)
+    nodes = np.asarray(nodes, dtype=np.int64).reshape(-1)
+    values = np.asarray(values, dtype=np.int64).reshape(-1)
+    if nodes.shape != values.shape:
+        raise InputError(f"nodes and values differ in length: {nodes.shape} vs {values.shape}")
+    if nodes.size and (nodes.min() < 0 or nodes.max() >= problem.n_nodes):
+        raise InputError(f"node indices must lie in [0, {problem.n_nodes - 1}]")
+    if values.size and (values.min() < 0 or values.max() >= problem.n_labels):
+        raise InputError(f"labels must lie in [0, {problem.n_labels - 1}]")
+    new = old.copy()
+    new[nodes] = values
+    changed = np.zeros(problem.n_nodes, dtype=bool)
+    changed[nodes] = True
+    integer = problem.is_integer
+    dtype = problem.dtype
+    indptr, other, weight, first = problem.incidence()
+    data, smooth = _change_kernel(
+        problem.unary_flat(),
+        np.ascontiguousarray(problem.V, dtype=dtype),
+        indptr,
+        other,
+        weight.astype(dtype, copy=False),
+        first,
+        old,
+        new,
+        np.flatnonzero(changed),
+        changed,
+    )
     smoothness = problem.lam * _as_number(smooth, integer)
     data_value = _as_number(data, integer)
     return EnergyTerms(data_value, smoothness, data_value + smoothness)

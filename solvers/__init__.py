@@ -5,12 +5,13 @@
 True
 
 Each solver family lives in its own module and registers its methods by name:
-``wta`` (:mod:`solvers.wta`), ``dp`` (:mod:`solvers.dp`), ``icm`` (:mod:`solvers.icm`).
+``wta`` (:mod:`solvers.wta`), ``dp`` (:mod:`solvers.dp`), ``icm`` (:mod:`solvers.icm`),
+``expansion`` and ``swap`` (:mod:`solvers.graphcut`).
 """
 
 from __future__ import annotations
 
-from . import dp, icm, wta  # noqa: F401  (registration)
+from . import dp, graphcut, icm, wta  # noqa: F401  (registration)
 from ._base import (
     STATUSES,
     HistoryPoint,

@@ -255,9 +255,21 @@ class Run:
         """The iteration budget: ``max_iter`` where given, else the solver's default."""
         return default if self.max_iter is None else self.max_iter
 
-    def record(self, iteration: int, labels: np.ndarray, *, bound: float | None = None) -> bool:
-        """Log a step; return True when the solver must stop now."""
-        energy = evaluate(self.problem, labels)
+    def record(
+        self,
+        iteration: int,
+        labels: np.ndarray,
+        *,
+        bound: float | None = None,
+        energy: EnergyTerms | None = None,
+    ) -> bool:
+        """Log a step; return True when the solver must stop now.
+
+        ``energy`` may pass on what :func:`~energy_stereo.evaluate` just returned for these very
+        labels, to save evaluating them twice; otherwise it is evaluated here.
+        """
+        if energy is None:
+            energy = evaluate(self.problem, labels)
         self.last_energy = energy
         seconds = self.elapsed()
         self.history.append(HistoryPoint(iteration, seconds, energy.total, bound))
@@ -352,13 +364,22 @@ def get_solver(method: str) -> SolverSpec:
 
 
 def initial_labels(problem: Problem, init: Any) -> np.ndarray:
-    """Resolve ``init``: ``"zeros"``, ``"wta"`` or an array (validated, copied)."""
+    """Resolve ``init``: ``"zeros"``, ``"wta"``, a one-shot method (``"dp"``) or an array.
+
+    Arrays are validated and copied, never changed.
+    """
     if isinstance(init, str):
         if init == "zeros":
             return np.zeros(problem.shape, dtype=np.int64)
         if init == "wta":
             return np.argmin(problem.unary, axis=-1).astype(np.int64)
-        raise OptionError(f"unknown init {init!r}; use 'zeros', 'wta' or a labelling array")
+        one_shot = [name for name, spec in _REGISTRY.items() if not spec.takes_init]
+        if init in one_shot:
+            return solve(problem, init).labels
+        raise OptionError(
+            f"unknown init {init!r}; use 'zeros', 'wta', one of {', '.join(sorted(one_shot))} "
+            "or a labelling array"
+        )
     return np.array(check_labels(problem, init), dtype=np.int64, copy=True)
 
 
