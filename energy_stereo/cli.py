@@ -385,7 +385,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("datasets", help="list the Middlebury sets found")
     p.set_defaults(func=cmd_datasets)
+
+    p = sub.add_parser("bench", help="shipped benchmarks against peers (try: bench graphcut)", add_help=False)
+    p.add_argument("args", nargs=argparse.REMAINDER)
+    p.set_defaults(func=cmd_bench)
     return parser
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import main as bench_main
+
+    return bench_main(args.args)
 
 
 def cmd_methods(args: argparse.Namespace) -> int:

@@ -33,6 +33,7 @@ non-regular terms).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -81,63 +82,71 @@ class MoveGraph:
 
 
 class _Edges:
-    """The problem's edges with their costs ``lambda * w`` (built once per run)."""
+    """The problem's edges at every node (CSR) with costs ``lambda * w``, built once per run."""
 
     def __init__(self, problem) -> None:
-        src, dst, weight = problem.edges()
-        cost = (weight * problem.lam).astype(problem.dtype)
-        keep = np.flatnonzero(cost != 0)  # zero-cost edges never matter
-        # edges grouped by node: the max-flow graph's arcs then lie close in memory (~10% faster)
-        keep = keep[np.lexsort((dst[keep], src[keep]))]
-        self.src, self.dst, self.cost = src[keep], dst[keep], cost[keep]
+        indptr, other, weight, first = problem.incidence()
+        self.indptr, self.other, self.first = indptr, other, first
+        self.cost = (weight * problem.lam).astype(problem.dtype)
         self.table = np.ascontiguousarray(problem.V, dtype=problem.dtype)
-        self.unary = np.ascontiguousarray(problem.unary_flat(), dtype=problem.dtype)
+        # labels-first (L, N) in its own dtype: a move reads two labels of every node, and along
+        # smooth labellings this streams two rows instead of the whole (N, L) volume
+        self.unary_by_label = np.ascontiguousarray(problem.unary_flat().T)
+        self.dtype = problem.dtype
         self.n_nodes = problem.n_nodes
+        self.n_edges = problem.n_edges
         self.integer = problem.is_integer
+        self.index = np.full(problem.n_nodes, -1, dtype=np.int64)  # scratch, kept all -1
+        # scratch for the edges of a move (allocated once: fresh pages cost more than the work)
+        self.src_buffer = np.empty(self.n_edges, dtype=np.int64)
+        self.dst_buffer = np.empty(self.n_edges, dtype=np.int64)
+        self.cap_buffer = np.empty(self.n_edges, dtype=problem.dtype)
 
 
 @nb.njit(cache=True)
-def _build_move_kernel(unary, src, dst, cost, table, a, b, part, index):  # pragma: no cover
-    """Unary terms and edges of a binary move (see :func:`build_move`); fills ``index``."""
-    n_nodes = unary.shape[0]
-    n = 0
-    for p in range(n_nodes):
-        if part[p]:
-            index[p] = n
-            n += 1
-        else:
-            index[p] = -1
-    nodes = np.empty(n, dtype=np.int64)
-    u = np.empty(n, dtype=unary.dtype)
-    for p in range(n_nodes):
-        i = index[p]
-        if i >= 0:
-            nodes[i] = p
-            u[i] = unary[p, b[p]] - unary[p, a[p]]
-    m = 0
-    for e in range(src.shape[0]):
-        if part[src[e]] and part[dst[e]]:
-            m += 1
-    gsrc = np.empty(m, dtype=np.int64)
-    gdst = np.empty(m, dtype=np.int64)
-    cap = np.empty(m, dtype=unary.dtype)
+def _build_move_kernel(
+    unary_by_label, indptr, other, cost, first, table, a, b, nodes, index, u, gsrc, gdst, cap
+):  # pragma: no cover
+    """Unary terms and edges of a binary move over the moving ``nodes`` (see :func:`build_move`).
+
+    One pass over the moving nodes and their edges; writes ``u`` and the first ``m`` entries of
+    ``gsrc``/``gdst``/``cap`` and returns ``(m, truncated)``. ``index`` must be all -1 on entry
+    and is left so.
+    """
+    n = nodes.shape[0]
+    for i in range(n):
+        index[nodes[i]] = i
+    for i in range(n):
+        p = nodes[i]
+        u[i] = unary_by_label[b[p], p]
+        u[i] -= unary_by_label[a[p], p]
     m = 0
     truncated = 0
-    for e in range(src.shape[0]):
-        s, d = src[e], dst[e]
-        i, j = index[s], index[d]
-        if i < 0 and j < 0:
-            continue
-        c = cost[e]
-        va = c * table[a[s], a[d]]
-        vb = c * table[a[s], b[d]]
-        vc = c * table[b[s], a[d]]
-        vd = c * table[b[s], b[d]]
-        if i >= 0:
+    for i in range(n):
+        p = nodes[i]
+        ap, bp = a[p], b[p]
+        for e in range(indptr[p], indptr[p + 1]):
+            c = cost[e]
+            if c == 0:
+                continue
+            q = other[e]
+            j = index[q]
+            aq, bq = a[q], b[q]
+            if j < 0:
+                # q is fixed (aq == bq): only p's unary term changes
+                if first[e]:
+                    u[i] += c * (table[bp, aq] - table[ap, aq])
+                else:
+                    u[i] += c * (table[aq, bp] - table[aq, ap])
+                continue
+            if not first[e]:
+                continue  # a moving pair: handled once, from its first end
+            va = c * table[ap, aq]
+            vb = c * table[ap, bq]
+            vc = c * table[bp, aq]
+            vd = c * table[bp, bq]
             u[i] += vc - va
-        if j >= 0:
             u[j] += vd - vc
-        if i >= 0 and j >= 0:
             w = vb + vc - va - vd
             if w < 0:
                 truncated += 1
@@ -146,29 +155,48 @@ def _build_move_kernel(unary, src, dst, cost, table, a, b, part, index):  # prag
                 gdst[m] = j
                 cap[m] = w
                 m += 1
-    return nodes, u, gsrc[:m], gdst[:m], cap[:m], truncated
+    for i in range(n):
+        index[nodes[i]] = -1
+    return m, truncated
 
 
 def build_move(edges: _Edges, a: np.ndarray, b: np.ndarray, part: np.ndarray) -> MoveGraph:
     """The graph of the binary move where node ``p`` chooses ``a[p]`` (0) or ``b[p]`` (1).
 
-    ``part`` marks the nodes that take part; the others must have ``a == b`` (their label).
-    Fixed neighbours contribute to the unary terms; each pairwise term between two moving nodes
-    becomes an edge of capacity ``B + C - A - D`` (non-regular ones, with a negative value, are
-    truncated to 0 and counted).
+    ``part`` marks the nodes that take part (a boolean mask, or their indices); the others must
+    have ``a == b`` (their label). Fixed neighbours contribute to the unary terms; each pairwise
+    term between two moving nodes becomes an edge of capacity ``B + C - A - D`` (non-regular
+    ones, with a negative value, are truncated to 0 and counted).
     """
-    nodes, u, src, dst, cap, truncated = _build_move_kernel(
-        edges.unary,
-        edges.src,
-        edges.dst,
+    part = np.asarray(part)
+    nodes = np.flatnonzero(part) if part.dtype == bool else part.astype(np.int64)
+    u = np.empty(len(nodes), dtype=edges.dtype)
+    src, dst, cap = edges.src_buffer, edges.dst_buffer, edges.cap_buffer
+    m, truncated = _build_move_kernel(
+        edges.unary_by_label,
+        edges.indptr,
+        edges.other,
         edges.cost,
+        edges.first,
         edges.table,
         a,
         b,
-        np.ascontiguousarray(part),
-        np.empty(edges.n_nodes, dtype=np.int64),
+        nodes,
+        edges.index,
+        u,
+        src,
+        dst,
+        cap,
     )
-    return MoveGraph(nodes=nodes, unary=u, src=src, dst=dst, cap=cap, n_truncated=int(truncated))
+    # copies: the buffers are reused by the next move
+    return MoveGraph(
+        nodes=nodes,
+        unary=u,
+        src=src[:m].copy(),
+        dst=dst[:m].copy(),
+        cap=cap[:m].copy(),
+        n_truncated=int(truncated),
+    )
 
 
 def solve_move(move: MoveGraph, integer: bool, *, ties: str = "switch") -> tuple[np.ndarray, int | float]:
@@ -212,11 +240,23 @@ def _label_order(n_labels: int, order: str, seed: int | None, cycle: int) -> np.
 TIES = ("switch", "keep")
 
 
-def _move_making(problem, labels, run: Run, moves, *, cycles: int, ties: str) -> Outcome:
+SCHEDULES = ("adaptive", "full")
+
+
+def _move_making(problem, labels, run: Run, moves, *, cycles: int, ties: str, schedule: str) -> Outcome:
     """The loop shared by expansion and swap: cycles of moves, keep a move only if it lowers E.
 
-    ``moves(cycle)`` yields ``(key, a, b, part)`` for each move of a cycle; a move whose key has
-    not seen a change of the labelling since its last try is skipped (it cannot find one).
+    ``moves(cycle, labels)`` yields ``(key, a, b, part)`` for each move of a full cycle. Two rules
+    decide which moves run:
+
+    * exact skip: a move whose key has seen no change of the labelling since its last try is
+      skipped, since it would find none;
+    * ``schedule="adaptive"`` (as GCO does): after a full cycle, only the keys that changed
+      something in the previous cycle are tried, until such a cycle changes nothing; then a full
+      cycle runs again. ``"full"`` tries every key in every cycle.
+
+    Either way the run converges only after a full cycle without any change, so the result is
+    a local minimum with respect to every move.
     """
     edges = _Edges(problem)
     labels = labels.copy().reshape(-1)
@@ -225,20 +265,30 @@ def _move_making(problem, labels, run: Run, moves, *, cycles: int, ties: str) ->
     last_try: dict = {}
     changes = 0  # accepted moves so far
     status, cycle = "max_iter", 0
+    timing = {"build_seconds": 0.0, "maxflow_seconds": 0.0, "update_seconds": 0.0}
+    clock = time.perf_counter
     if run.record(0, labels.reshape(problem.shape), energy=energy):
         return Outcome(labels.reshape(problem.shape), iterations=0)
     stop = False
+    full = True
+    productive: set = set()
     for cycle in range(1, cycles + 1):
         changed = False
+        productive_now: set = set()
         for key, a, b, part in moves(cycle, labels):
+            if not full and key not in productive:
+                continue
             if last_try.get(key, -1) == changes:
                 n_skipped += 1
                 continue
             last_try[key] = changes
+            t0 = clock()
             move = build_move(edges, a, b, part)
+            t1 = clock()
+            x, _ = solve_move(move, edges.integer, ties=ties)
+            t2 = clock()
             n_moves += 1
             n_truncated += move.n_truncated
-            x, _ = solve_move(move, edges.integer, ties=ties)
             chosen = np.where(x, b[move.nodes], a[move.nodes])
             differs = chosen != labels[move.nodes]
             if differs.any():
@@ -249,20 +299,27 @@ def _move_making(problem, labels, run: Run, moves, *, cycles: int, ties: str) ->
                     energy = energy + change
                     changes += 1
                     changed = True
+                    productive_now.add(key)
                     last_try[key] = changes
+            timing["build_seconds"] += t1 - t0
+            timing["maxflow_seconds"] += t2 - t1
+            timing["update_seconds"] += clock() - t2
             if run.record(n_moves, labels.reshape(problem.shape), energy=energy):
                 stop = True
                 break
         if stop:
             break
-        if not changed:
+        if not changed and full:
             status = "converged"
             break
+        productive = productive_now
+        full = schedule == "full" or not changed
     info = {
         "moves": n_moves,
         "skipped_moves": n_skipped,
         "truncated_terms": n_truncated,
         "accepted_moves": changes,
+        **timing,
     }
     message = ""
     if n_truncated:
@@ -273,7 +330,9 @@ def _move_making(problem, labels, run: Run, moves, *, cycles: int, ties: str) ->
     return Outcome(labels.reshape(problem.shape), status=status, iterations=cycle, message=message, info=info)
 
 
-def _check(order: str, ties: str) -> None:
+def _check(order: str, ties: str, schedule: str) -> None:
+    if schedule not in SCHEDULES:
+        raise OptionError(f"schedule must be one of {', '.join(SCHEDULES)}, got {schedule!r}")
     if order not in ("fixed", "random"):
         raise OptionError(f"label order must be 'fixed' or 'random', got {order!r}")
     if ties not in TIES:
@@ -282,7 +341,14 @@ def _check(order: str, ties: str) -> None:
 
 @register("expansion", init="zeros", monotone=True)
 def alpha_expansion(
-    problem, labels, run: Run, *, order: str = "fixed", seed: int | None = None, ties: str = "switch"
+    problem,
+    labels,
+    run: Run,
+    *,
+    order: str = "fixed",
+    seed: int | None = None,
+    ties: str = "switch",
+    schedule: str = "full",
 ) -> Outcome:
     """Alpha-expansion (Boykov, Veksler and Zabih 2001): every node may switch to label alpha.
 
@@ -303,8 +369,12 @@ def alpha_expansion(
         possible (GCO's choice; the default) or the one that changes least (the Middlebury MRF
         library's; with ``order="fixed"`` from all zeros it reproduces that library's results to
         the unit).
+    schedule : {"full", "adaptive"}
+        ``full`` tries every label in every cycle; ``adaptive`` (GCO's adaptive cycles) retries
+        only the labels that changed something in the previous cycle until that stalls, then
+        runs a full cycle. Both stop only after a full cycle without change.
     """
-    _check(order, ties)
+    _check(order, ties, schedule)
     n_labels = problem.n_labels
 
     def moves(cycle: int, current: np.ndarray) -> Iterator:
@@ -313,12 +383,19 @@ def alpha_expansion(
             b = np.full_like(current, alpha)
             yield int(alpha), current, b, part
 
-    return _move_making(problem, labels, run, moves, cycles=run.iterations(100), ties=ties)
+    return _move_making(problem, labels, run, moves, cycles=run.iterations(100), ties=ties, schedule=schedule)
 
 
 @register("swap", init="zeros", monotone=True)
 def alpha_beta_swap(
-    problem, labels, run: Run, *, order: str = "fixed", seed: int | None = None, ties: str = "switch"
+    problem,
+    labels,
+    run: Run,
+    *,
+    order: str = "fixed",
+    seed: int | None = None,
+    ties: str = "switch",
+    schedule: str = "full",
 ) -> Outcome:
     """Alpha-beta swap (Boykov, Veksler and Zabih 2001): nodes labelled alpha or beta may trade.
 
@@ -333,11 +410,16 @@ def alpha_beta_swap(
         Pair order within a cycle: lexicographic, or shuffled from ``seed`` per cycle.
     seed : int, optional
     ties : {"switch", "keep"}
-        Among optimal moves, the one that moves every undecided node to beta, or to alpha.
+        Among optimal moves, the one that moves every undecided node to beta, or to alpha. With
+        the default pair order (alpha ascending, beta descending, as the Middlebury MRF library)
+        and "switch", that library's swap results are reproduced to the unit.
+    schedule : {"full", "adaptive"}
+        As for expansion, over pairs.
     """
-    _check(order, ties)
+    _check(order, ties, schedule)
     n_labels = problem.n_labels
-    pairs = [(a, b) for a in range(n_labels) for b in range(a + 1, n_labels)]
+    # the Middlebury MRF library's order: alpha ascending, beta descending from the top label
+    pairs = [(a, b) for a in range(n_labels) for b in range(n_labels - 1, a, -1)]
 
     def moves(cycle: int, current: np.ndarray) -> Iterator:
         sequence = pairs
@@ -352,4 +434,4 @@ def alpha_beta_swap(
             b = np.where(part, beta, current)
             yield (alpha, beta), a, b, part
 
-    return _move_making(problem, labels, run, moves, cycles=run.iterations(100), ties=ties)
+    return _move_making(problem, labels, run, moves, cycles=run.iterations(100), ties=ties, schedule=schedule)
