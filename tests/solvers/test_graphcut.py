@@ -98,7 +98,7 @@ def test_two_labels_global_optimum(smooth, neighborhood):
         edges = _Edges(problem)
         zeros = np.zeros(problem.n_nodes, dtype=np.int64)
         move = build_move(edges, zeros, np.ones_like(zeros), np.ones(problem.n_nodes, bool))
-        x, flow = solve_move(move, True)
+        _x, flow = solve_move(move, True)
         assert networkx_min_cut(move) == flow
         assert evaluate(problem, zeros.reshape(problem.shape)).total + flow - move.offset == optimum
 
@@ -109,7 +109,7 @@ def test_truncation_is_reported_and_never_raises_energy():
         problem = random_grid_problem(rng, (4, 5), 6, Smoothness.truncated_quadratic(7), 4)
         result = solve(problem, "expansion")
         energies = [h.energy for h in result.history]
-        assert all(b <= a for a, b in zip(energies, energies[1:]))
+        assert all(b <= a for a, b in itertools.pairwise(energies))
         assert result.energy == evaluate(problem, result.labels)
         assert result.info["truncated_terms"] >= 0
     # columns alternating between labels 0 and 2: expanding 1 meets V(0,2) = 4 > V(0,1) + V(1,2)
