@@ -14,8 +14,11 @@ SCHEDULES = ("sequential", "checkerboard")
 
 
 @nb.njit(cache=True)
-def _best_label(p, unary, indptr, nbr, cost, first, table, labels):  # pragma: no cover - compiled
-    """The label minimising node ``p``'s local energy; the current one unless strictly beaten."""
+def _best_label(p, unary, indptr, nbr, cost, first, table, labels, lowest):  # pragma: no cover
+    """The label minimising node ``p``'s local energy.
+
+    On ties: the current label (``lowest=False``) or the lowest tied label (``lowest=True``).
+    """
     current = labels[p]
     best_label = current
     best = unary[p, current]
@@ -29,18 +32,18 @@ def _best_label(p, unary, indptr, nbr, cost, first, table, labels):  # pragma: n
         for e in range(indptr[p], indptr[p + 1]):
             q = labels[nbr[e]]
             val += cost[e] * (table[l, q] if first[e] else table[q, l])
-        if val < best:
+        if val < best or (lowest and val == best and l < best_label):
             best = val
             best_label = l
     return best_label
 
 
 @nb.njit(cache=True)
-def _sequential_sweep(unary, indptr, nbr, cost, first, table, labels):  # pragma: no cover
+def _sequential_sweep(unary, indptr, nbr, cost, first, table, labels, lowest):  # pragma: no cover
     """One raster-order sweep over all nodes; returns the number of changed labels."""
     changed = 0
     for p in range(unary.shape[0]):
-        new = _best_label(p, unary, indptr, nbr, cost, first, table, labels)
+        new = _best_label(p, unary, indptr, nbr, cost, first, table, labels, lowest)
         if new != labels[p]:
             labels[p] = new
             changed += 1
@@ -48,11 +51,11 @@ def _sequential_sweep(unary, indptr, nbr, cost, first, table, labels):  # pragma
 
 
 @nb.njit(cache=True, parallel=True)
-def _independent_sweep(unary, indptr, nbr, cost, first, table, labels, nodes):  # pragma: no cover
+def _independent_sweep(unary, indptr, nbr, cost, first, table, labels, lowest, nodes):  # pragma: no cover
     """Update an independent set of nodes at once (in parallel); returns the changes."""
     new = np.empty(nodes.shape[0], dtype=labels.dtype)
     for i in nb.prange(nodes.shape[0]):
-        new[i] = _best_label(nodes[i], unary, indptr, nbr, cost, first, table, labels)
+        new[i] = _best_label(nodes[i], unary, indptr, nbr, cost, first, table, labels, lowest)
     changed = 0
     for i in range(nodes.shape[0]):
         if new[i] != labels[nodes[i]]:
@@ -73,10 +76,12 @@ def _colour_classes(problem) -> list[np.ndarray]:
 
 
 @register("icm", init="wta", monotone=True)
-def iterated_conditional_modes(problem, labels, run: Run, *, schedule: str = "sequential") -> Outcome:
+def iterated_conditional_modes(
+    problem, labels, run: Run, *, schedule: str = "sequential", ties: str = "keep"
+) -> Outcome:
     """Iterated conditional modes (Besag 1986): each node takes its best label given its neighbours.
 
-    Every change strictly lowers the energy, so the energy never increases and the method stops
+    No change raises the energy, so the energy never increases and the method stops
     at a local minimum with respect to single-node changes (status ``converged``) or after
     ``max_iter`` sweeps (default 100).
 
@@ -87,12 +92,18 @@ def iterated_conditional_modes(problem, labels, run: Run, *, schedule: str = "se
         ``checkerboard`` updates every node of one colour at once, vectorised: the two colours of
         a 4-connected grid (four on an 8-connected one) are independent sets, so each half-sweep
         is exact coordinate descent too. Grids only.
+    ties : {"keep", "lowest"}
+        A node keeps its label unless another is strictly better (``keep``), or takes the lowest
+        of its best labels (``lowest``, as the Middlebury MRF library does). Either way the energy
+        never increases; the run stops after a sweep that lowers it no further.
 
     References
     ----------
     J. Besag, "On the Statistical Analysis of Dirty Pictures", J. Royal Statistical Society B
     48(3), 1986.
     """
+    if ties not in ("keep", "lowest"):
+        raise OptionError(f"ICM ties must be 'keep' or 'lowest', got {ties!r}")
     if schedule not in SCHEDULES:
         raise OptionError(f"unknown ICM schedule {schedule!r}; valid: {', '.join(SCHEDULES)}")
     if schedule == "checkerboard" and not problem.is_grid:
@@ -112,6 +123,7 @@ def iterated_conditional_modes(problem, labels, run: Run, *, schedule: str = "se
         adj.first,
         np.ascontiguousarray(problem.V, dtype=dtype),
         flat,
+        ties == "lowest",
     )
     if schedule == "sequential":
 
@@ -125,11 +137,13 @@ def iterated_conditional_modes(problem, labels, run: Run, *, schedule: str = "se
 
     status = "max_iter"
     iteration = 0
+    previous = run.last_energy.total
     for iteration in range(1, max_sweeps + 1):
         changed = sweep()
         if run.record(iteration, labels):
             break
-        if changed == 0:
+        if changed == 0 or run.last_energy.total >= previous:
             status = "converged"
             break
-    return Outcome(labels, status=status, iterations=iteration, info={"schedule": schedule})
+        previous = run.last_energy.total
+    return Outcome(labels, status=status, iterations=iteration, info={"schedule": schedule, "ties": ties})

@@ -49,3 +49,24 @@ def test_icm_improves_wta_on_smooth_problem():
     wta, icm = solve(problem, "wta"), solve(problem, "icm")
     assert icm.energy.total < wta.energy.total
     assert (icm.labels == truth).mean() >= (wta.labels == truth).mean()
+
+
+def test_lowest_ties_option():
+    problem = Problem(np.zeros((2, 3, 3), np.int32), "potts", 1)
+    keep = solve(problem, "icm", init=np.full((2, 3), 2))
+    lowest = solve(problem, "icm", init=np.full((2, 3), 2), ties="lowest")
+    assert np.all(keep.labels == 2)  # every label is tied; keep stays
+    assert lowest.energy.total == keep.energy.total == 0
+    with pytest.raises(ValueError, match="ties"):
+        solve(problem, "icm", ties="random")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, energy", [("tsukuba", 2_412_321), ("venus", 12_347_398), ("teddy", 3_132_733)])
+def test_reproduces_middlebury_library_icm(data_root, name, energy):
+    from energy_stereo import mrf2008, mrf2008_reference
+
+    problem = mrf2008(name, data_root)
+    result = solve(problem, "icm", ties="lowest")  # from WTA, raster order, like the MRF library
+    assert result.energy.total == energy
+    assert np.array_equal(result.labels, mrf2008_reference(name, "icm", data_root))
