@@ -107,87 +107,135 @@ def _time_to_reach(history, target: float) -> float | None:
     return None
 
 
+def _median(values: Sequence[float]) -> float:
+    return float(np.median(np.asarray(values, dtype=np.float64)))
+
+
+def _warm_up(method: str) -> None:
+    """Compile (or load from numba's cache) our kernels on a tiny integer problem."""
+    from solvers import solve
+
+    from .energy import Smoothness
+
+    tiny = Problem(
+        np.arange(16, dtype=np.int32).reshape(2, 2, 4),
+        Smoothness.potts(),
+        1,
+        weights=[np.ones((2, 1), np.int64), np.ones((1, 2), np.int64)],
+    )
+    solve(tiny, method)
+
+
 def bench_graphcut(
     names: Sequence[str] = ("tsukuba", "venus", "teddy"),
     *,
     methods: Sequence[str] = ("expansion", "swap"),
     peers: bool = True,
     unweighted: bool = True,
+    repeat: int = 1,
     root: Path | str | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> list[BenchRow]:
-    """Run our graph cuts and the installed peers on the mrf2008 energies.
+    """Run our graph cuts and the installed peers on the mrf2008 energies, in one process.
 
-    Our solvers run with their defaults (all-zero start, fixed label order). GCO runs with a
-    fixed label order from its default all-zero start. PyMaxflow's ``fastmin`` cannot weight
-    edges, so with ``unweighted`` it runs on the energy without its gradient weights, beside our
-    expansion on that same energy.
+    Our solvers run from the all-zero start with the fixed label order twice: with their default
+    full cycles, and with ``schedule="adaptive"`` (GCO's adaptive cycles; with the same tie rule
+    they reproduce GCO's result to the unit, so that pair is timed at exactly equal energy). GCO
+    runs with a fixed label order from its default all-zero start. With ``repeat > 1`` the runs
+    are interleaved and each row reports the median time. Our kernels are compiled (or loaded
+    from numba's cache) before any timing. PyMaxflow's ``fastmin`` cannot weight edges, so with
+    ``unweighted`` it runs on the energy without its gradient weights, beside our expansion on
+    that same energy.
     """
     from solvers import solve
 
     from .benchmarks import mrf2008
 
+    if repeat < 1:
+        raise InputError(f"repeat must be >= 1, got {repeat}")
     say = progress or (lambda _msg: None)
     rows: list[BenchRow] = []
     has_gco = peers and _has("gco")
+    for method in methods:
+        _warm_up(method)
+    ours_configs = (("energy-stereo", {}), ("energy-stereo adaptive", {"schedule": "adaptive"}))
     for name in names:
         problem = mrf2008(name, root)
         for method in methods:
-            say(f"{name}: {method} (energy-stereo)")
-            ours = solve(problem, method)
-            row = BenchRow(
-                name,
-                method,
-                "energy-stereo",
-                ours.energy.total,
-                ours.seconds,
-                moves=ours.info.get("moves"),
-                cycles=ours.iterations,
-                status=ours.status,
-                note=ours.message,
-                extra={k: v for k, v in ours.info.items() if k.endswith("seconds")},
-            )
-            rows.append(row)
-            if has_gco:
-                say(f"{name}: {method} (GCO)")
-                try:
-                    labels, seconds = _gco_run(problem, method)
-                except Exception as exc:  # GCO refuses non-regular energies (venus expansion)
-                    rows.append(
-                        BenchRow(
-                            name,
-                            method,
-                            "GCO 3 (gco 2.0.2)",
-                            None,
-                            None,
-                            status="refused",
-                            note=str(exc).splitlines()[0][:120],
-                        )
+            runs: dict[str, list] = {label: [] for label, _ in ours_configs}
+            gco_runs: list = []
+            gco_error = None
+            for k in range(repeat):
+                for label, options in ours_configs:
+                    say(f"{name}: {method} ({label}) {k + 1}/{repeat}")
+                    runs[label].append(solve(problem, method, **options))
+                if has_gco and gco_error is None:
+                    say(f"{name}: {method} (GCO) {k + 1}/{repeat}")
+                    try:
+                        gco_runs.append(_gco_run(problem, method))
+                    except Exception as exc:  # GCO refuses non-regular energies (venus expansion)
+                        gco_error = str(exc).splitlines()[0][:120]
+            peer_energy = evaluate(problem, gco_runs[0][0]).total if gco_runs else None
+            peer_seconds = _median([sec for _, sec in gco_runs]) if gco_runs else None
+            for label, _ in ours_configs:
+                results = runs[label]
+                first = results[0]
+                row = BenchRow(
+                    name,
+                    method,
+                    label,
+                    first.energy.total,
+                    _median([r.seconds for r in results]),
+                    moves=first.info.get("moves"),
+                    cycles=first.iterations,
+                    status=first.status,
+                    note=first.message,
+                    extra={
+                        key: _median([r.info[key] for r in results])
+                        for key in first.info
+                        if key.endswith("seconds")
+                    },
+                )
+                if peer_seconds:
+                    row.ratio = row.seconds / peer_seconds
+                    reach = [_time_to_reach(r.history, peer_energy) for r in results]
+                    if all(t is not None for t in reach):
+                        row.seconds_to_peer_energy = _median(reach)
+                        row.ratio_at_peer_energy = row.seconds_to_peer_energy / peer_seconds
+                rows.append(row)
+            if gco_error is not None:
+                rows.append(
+                    BenchRow(name, method, "GCO 3 (gco 2.0.2)", None, None, status="refused", note=gco_error)
+                )
+            elif gco_runs:
+                rows.append(
+                    BenchRow(
+                        name,
+                        method,
+                        "GCO 3 (gco 2.0.2)",
+                        peer_energy,
+                        peer_seconds,
+                        extra={"runs": len(gco_runs)},
                     )
-                else:
-                    peer = evaluate(problem, labels).total
-                    rows.append(BenchRow(name, method, "GCO 3 (gco 2.0.2)", peer, seconds))
-                    row.ratio = ours.seconds / seconds
-                    reach = _time_to_reach(ours.history, peer)
-                    row.seconds_to_peer_energy = reach
-                    row.ratio_at_peer_energy = None if reach is None else reach / seconds
+                )
             if peers and unweighted and method == "expansion" and problem.is_weighted:
                 plain = Problem(problem.unary, problem.smoothness, problem.lam, info={"unweighted": name})
-                say(f"{name} (unweighted): expansion (energy-stereo)")
+                say(f"{name} (unweighted): expansion")
                 ours_plain = solve(plain, "expansion")
-                ours_row = BenchRow(
-                    f"{name} (unweighted)",
-                    method,
-                    "energy-stereo",
-                    ours_plain.energy.total,
-                    ours_plain.seconds,
-                    moves=ours_plain.info.get("moves"),
-                    cycles=ours_plain.iterations,
-                    status=ours_plain.status,
-                )
-                rows.append(ours_row)
-                say(f"{name} (unweighted): expansion (PyMaxflow fastmin)")
                 labels, seconds = _fastmin_run(plain, method)
+                rows.append(
+                    BenchRow(
+                        f"{name} (unweighted)",
+                        method,
+                        "energy-stereo",
+                        ours_plain.energy.total,
+                        ours_plain.seconds,
+                        moves=ours_plain.info.get("moves"),
+                        cycles=ours_plain.iterations,
+                        status=ours_plain.status,
+                        ratio=ours_plain.seconds / seconds,
+                    )
+                )
                 rows.append(
                     BenchRow(
                         f"{name} (unweighted)",
@@ -198,7 +246,6 @@ def bench_graphcut(
                         note="no per-edge weights: run on the unweighted energy",
                     )
                 )
-                ours_row.ratio = ours_plain.seconds / seconds
     return rows
 
 
@@ -252,6 +299,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--methods", nargs="+", default=["expansion", "swap"])
     parser.add_argument("--no-peers", action="store_true", help="run only energy-stereo")
+    parser.add_argument("--repeat", type=int, default=1, help="interleaved repeats; median times")
     parser.add_argument("--json", help="write the records to this JSON file")
     args = parser.parse_args(argv)
     if args.json and not Path(args.json).parent.is_dir():
@@ -263,7 +311,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print("\r" + msg[:100].ljust(100), end="", file=sys.stderr, flush=True)
 
     rows = BENCHMARKS[args.suite](
-        args.energies, methods=args.methods, peers=not args.no_peers, progress=progress
+        args.energies, methods=args.methods, peers=not args.no_peers, repeat=args.repeat, progress=progress
     )
     if tty:
         print("\r" + " " * 100 + "\r", end="", file=sys.stderr)

@@ -835,47 +835,46 @@ def evaluate(problem: Problem, labels: np.ndarray) -> EnergyTerms:
 
 
 @nb.njit(cache=True)
-def _change_kernel(unary, table, indptr, other, weight, first, old, new, nodes, changed):  # pragma: no cover
-    """Data and (unscaled) smoothness change when ``nodes`` go from ``old`` to ``new`` labels."""
+def _change_kernel(
+    unary, table, indptr, other, weight, first, old, nodes, values, pending
+):  # pragma: no cover
+    """Data and (unscaled) smoothness change when the distinct ``nodes`` take ``values``.
+
+    ``pending`` is scratch of one entry per node, all -1 on entry and on exit.
+    """
+    for k in range(nodes.shape[0]):
+        pending[nodes[k]] = values[k]
     data = unary[0, 0] - unary[0, 0]
     smooth = table[0, 0] * 0
     for k in range(nodes.shape[0]):
         p = nodes[k]
-        data += unary[p, new[p]] - unary[p, old[p]]
+        np_, op = values[k], old[p]
+        data += unary[p, np_] - unary[p, op]
         for e in range(indptr[p], indptr[p + 1]):
             q = other[e]
-            if changed[q] and q < p:
-                continue  # both ends moved: counted once, from the smaller node
+            nq = pending[q]
+            if nq >= 0 and q < p:
+                continue  # both ends move: counted once, from the smaller node
+            oq = old[q]
+            if nq < 0:
+                nq = oq
             if first[e]:
-                smooth += weight[e] * (table[new[p], new[q]] - table[old[p], old[q]])
+                smooth += weight[e] * (table[np_, nq] - table[op, oq])
             else:
-                smooth += weight[e] * (table[new[q], new[p]] - table[old[q], old[p]])
+                smooth += weight[e] * (table[nq, np_] - table[oq, op])
+    for k in range(nodes.shape[0]):
+        pending[nodes[k]] = -1
     return data, smooth
 
 
-def evaluate_change(
-    problem: Problem, labels: np.ndarray, nodes: np.ndarray, values: np.ndarray
+def change_unchecked(
+    problem: Problem, old: np.ndarray, nodes: np.ndarray, values: np.ndarray, pending: np.ndarray
 ) -> EnergyTerms:
-    """The exact change of energy when ``nodes`` (flat indices) take the labels ``values``.
+    """:func:`evaluate_change` without validation, for solvers in their inner loop.
 
-    ``evaluate(problem, changed) == evaluate(problem, labels) + evaluate_change(...)`` term by
-    term, computed in time proportional to the changed nodes and their edges: what move-making
-    solvers need after every move. ``labels`` is not modified.
+    ``old`` is the flat int64 labelling, ``nodes`` distinct int64 node indices, ``values`` their
+    new int64 labels, ``pending`` an int64 scratch array of ``n_nodes`` entries, all -1 (left so).
     """
-    old = check_labels(problem, labels).reshape(-1)
-    nodes = np.asarray(nodes, dtype=np.int64).reshape(-1)
-    values = np.asarray(values, dtype=np.int64).reshape(-1)
-    if nodes.shape != values.shape:
-        raise InputError(f"nodes and values differ in length: {nodes.shape} vs {values.shape}")
-    if nodes.size and (nodes.min() < 0 or nodes.max() >= problem.n_nodes):
-        raise InputError(f"node indices must lie in [0, {problem.n_nodes - 1}]")
-    if values.size and (values.min() < 0 or values.max() >= problem.n_labels):
-        raise InputError(f"labels must lie in [0, {problem.n_labels - 1}]")
-    new = old.copy()
-    new[nodes] = values
-    changed = np.zeros(problem.n_nodes, dtype=bool)
-    changed[nodes] = True
-    integer = problem.is_integer
     dtype = problem.dtype
     indptr, other, weight, first = problem.incidence()
     data, smooth = _change_kernel(
@@ -886,10 +885,35 @@ def evaluate_change(
         weight.astype(dtype, copy=False),
         first,
         old,
-        new,
-        np.flatnonzero(changed),
-        changed,
+        nodes,
+        values,
+        pending,
     )
+    integer = problem.is_integer
     smoothness = problem.lam * _as_number(smooth, integer)
     data_value = _as_number(data, integer)
     return EnergyTerms(data_value, smoothness, data_value + smoothness)
+
+
+def evaluate_change(
+    problem: Problem, labels: np.ndarray, nodes: np.ndarray, values: np.ndarray
+) -> EnergyTerms:
+    """The exact change of energy when ``nodes`` (flat indices) take the labels ``values``.
+
+    ``evaluate(problem, changed) == evaluate(problem, labels) + evaluate_change(...)`` term by
+    term, computed in time proportional to the changed nodes and their edges: what move-making
+    solvers need after every move. A node listed twice takes its last value. ``labels`` is not
+    modified.
+    """
+    old = check_labels(problem, labels).reshape(-1)
+    nodes = np.asarray(nodes, dtype=np.int64).reshape(-1)
+    values = np.asarray(values, dtype=np.int64).reshape(-1)
+    if nodes.shape != values.shape:
+        raise InputError(f"nodes and values differ in length: {nodes.shape} vs {values.shape}")
+    if nodes.size and (nodes.min() < 0 or nodes.max() >= problem.n_nodes):
+        raise InputError(f"node indices must lie in [0, {problem.n_nodes - 1}]")
+    if values.size and (values.min() < 0 or values.max() >= problem.n_labels):
+        raise InputError(f"labels must lie in [0, {problem.n_labels - 1}]")
+    last = len(nodes) - 1 - np.unique(nodes[::-1], return_index=True)[1]
+    pending = np.full(problem.n_nodes, -1, dtype=np.int64)
+    return change_unchecked(problem, np.ascontiguousarray(old), nodes[last], values[last], pending)

@@ -34,14 +34,14 @@ non-regular terms).
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import maxflow
 import numba as nb
 import numpy as np
 
-from energy_stereo.energy import evaluate, evaluate_change
+from energy_stereo.energy import change_unchecked, evaluate
 from energy_stereo.errors import OptionError
 
 from ._base import Outcome, Run, register
@@ -97,6 +97,7 @@ class _Edges:
         self.n_edges = problem.n_edges
         self.integer = problem.is_integer
         self.index = np.full(problem.n_nodes, -1, dtype=np.int64)  # scratch, kept all -1
+        self.pending = np.full(problem.n_nodes, -1, dtype=np.int64)  # scratch, kept all -1
         # scratch for the edges of a move (allocated once: fresh pages cost more than the work)
         self.src_buffer = np.empty(self.n_edges, dtype=np.int64)
         self.dst_buffer = np.empty(self.n_edges, dtype=np.int64)
@@ -158,6 +159,22 @@ def _build_move_kernel(
     for i in range(n):
         index[nodes[i]] = -1
     return m, truncated
+
+
+@nb.njit(cache=True)
+def _changed_nodes(nodes, x, a, b, labels):  # pragma: no cover - compiled
+    """The moving nodes whose label the cut ``x`` changes, and their new labels."""
+    take = np.empty(nodes.shape[0], dtype=np.int64)
+    values = np.empty(nodes.shape[0], dtype=np.int64)
+    count = 0
+    for i in range(nodes.shape[0]):
+        p = nodes[i]
+        v = b[p] if x[i] else a[p]
+        if v != labels[p]:
+            take[count] = p
+            values[count] = v
+            count += 1
+    return take[:count], values[:count]
 
 
 def build_move(edges: _Edges, a: np.ndarray, b: np.ndarray, part: np.ndarray) -> MoveGraph:
@@ -240,94 +257,136 @@ def _label_order(n_labels: int, order: str, seed: int | None, cycle: int) -> np.
 TIES = ("switch", "keep")
 
 
-SCHEDULES = ("adaptive", "full")
+SCHEDULES = ("full", "adaptive")
 
 
-def _move_making(problem, labels, run: Run, moves, *, cycles: int, ties: str, schedule: str) -> Outcome:
-    """The loop shared by expansion and swap: cycles of moves, keep a move only if it lowers E.
+def _full_cycles(order_of_cycle: Callable[[int], list], try_key: Callable, cycles: int):
+    """Classic cycles: every key once per cycle, until a cycle without success."""
+    for cycle in range(1, cycles + 1):
+        success = False
+        for key in order_of_cycle(cycle):
+            outcome = try_key(key)
+            if outcome is None:
+                return cycle, "stopped"
+            success |= outcome
+        if not success:
+            return cycle, "converged"
+    return cycles, "max_iter"
 
-    ``moves(cycle, labels)`` yields ``(key, a, b, part)`` for each move of a full cycle. Two rules
-    decide which moves run:
 
-    * exact skip: a move whose key has seen no change of the labelling since its last try is
-      skipped, since it would find none;
-    * ``schedule="adaptive"`` (as GCO does): after a full cycle, only the keys that changed
-      something in the previous cycle are tried, until such a cycle changes nothing; then a full
-      cycle runs again. ``"full"`` tries every key in every cycle.
+def _adaptive_cycles(order_of_cycle: Callable[[int], list], try_key: Callable, cycles: int):
+    """GCO's adaptive cycles (Delong et al.): focus on the keys that lowered the energy.
 
-    Either way the run converges only after a full cycle without any change, so the result is
-    a local minimum with respect to every move.
+    A pass runs over a queue of keys; unsuccessful keys leave it. When fewer than half of them
+    succeed, the successful ones form a new, smaller queue; when none does, the pass resumes the
+    unchecked keys of the enclosing queue. It ends when a pass over the full set of keys finds no
+    success, i.e. at a local minimum for every move.
+    """
+    table = list(order_of_cycle(1))
+    sizes = [len(table)]
+    start_at = 0
+    cycle = 0
+    while sizes:
+        cycle += 1
+        if cycle > cycles:
+            return cycles, "max_iter"
+        size = sizes[-1]
+        first = nxt = start_at
+        while nxt < size:
+            outcome = try_key(table[nxt])
+            if outcome is None:
+                return cycle, "stopped"
+            if outcome:
+                nxt += 1
+            else:
+                size -= 1
+                table[nxt], table[size] = table[size], table[nxt]
+        if nxt == first:
+            start_at = sizes.pop()
+        elif size < sizes[-1] // 2:
+            start_at = 0
+            sizes.append(size)
+        else:
+            start_at = 0
+    return cycle, "converged"
+
+
+def _move_making(
+    problem, labels, run: Run, keys, make_move, *, cycles: int, ties: str, schedule: str
+) -> Outcome:
+    """The loop shared by expansion and swap: moves keyed by a label or a label pair.
+
+    ``keys(cycle)`` lists the keys of a cycle in order; ``make_move(key, labels)`` returns the move
+    ``(a, b, part)`` or None when it has no node to move. A move is kept only if it lowers the
+    energy. A key whose move has seen no change of the labelling since its last try is skipped
+    (it would find none); ``schedule`` decides the order of tries (:data:`SCHEDULES`).
     """
     edges = _Edges(problem)
     labels = labels.copy().reshape(-1)
     energy = evaluate(problem, labels.reshape(problem.shape))
-    n_moves = n_truncated = n_skipped = 0
+    stats = {
+        "moves": 0,
+        "skipped_moves": 0,
+        "truncated_terms": 0,
+        "accepted_moves": 0,
+        "build_seconds": 0.0,
+        "maxflow_seconds": 0.0,
+        "update_seconds": 0.0,
+    }
     last_try: dict = {}
-    changes = 0  # accepted moves so far
-    status, cycle = "max_iter", 0
-    timing = {"build_seconds": 0.0, "maxflow_seconds": 0.0, "update_seconds": 0.0}
     clock = time.perf_counter
     if run.record(0, labels.reshape(problem.shape), energy=energy):
-        return Outcome(labels.reshape(problem.shape), iterations=0)
-    stop = False
-    full = True
-    productive: set = set()
-    for cycle in range(1, cycles + 1):
-        changed = False
-        productive_now: set = set()
-        for key, a, b, part in moves(cycle, labels):
-            if not full and key not in productive:
-                continue
-            if last_try.get(key, -1) == changes:
-                n_skipped += 1
-                continue
-            last_try[key] = changes
-            t0 = clock()
-            move = build_move(edges, a, b, part)
-            t1 = clock()
-            x, _ = solve_move(move, edges.integer, ties=ties)
-            t2 = clock()
-            n_moves += 1
-            n_truncated += move.n_truncated
-            chosen = np.where(x, b[move.nodes], a[move.nodes])
-            differs = chosen != labels[move.nodes]
-            if differs.any():
-                take, values = move.nodes[differs], chosen[differs]
-                change = evaluate_change(problem, labels.reshape(problem.shape), take, values)
-                if change.total < 0:
-                    labels[take] = values  # in place: the move generator reads this array
-                    energy = energy + change
-                    changes += 1
-                    changed = True
-                    productive_now.add(key)
-                    last_try[key] = changes
-            timing["build_seconds"] += t1 - t0
-            timing["maxflow_seconds"] += t2 - t1
-            timing["update_seconds"] += clock() - t2
-            if run.record(n_moves, labels.reshape(problem.shape), energy=energy):
-                stop = True
-                break
-        if stop:
-            break
-        if not changed and full:
-            status = "converged"
-            break
-        productive = productive_now
-        full = schedule == "full" or not changed
-    info = {
-        "moves": n_moves,
-        "skipped_moves": n_skipped,
-        "truncated_terms": n_truncated,
-        "accepted_moves": changes,
-        **timing,
-    }
+        return Outcome(labels.reshape(problem.shape), iterations=0, info=stats)
+
+    def try_key(key) -> bool | None:
+        """Run one move; True if it lowered the energy, None if the run must stop."""
+        nonlocal energy
+        changes = stats["accepted_moves"]
+        if last_try.get(key, -1) == changes:
+            stats["skipped_moves"] += 1
+            return False
+        last_try[key] = changes
+        spec = make_move(key, labels)
+        if spec is None:
+            return False
+        a, b, part = spec
+        t0 = clock()
+        move = build_move(edges, a, b, part)
+        t1 = clock()
+        x, _ = solve_move(move, edges.integer, ties=ties)
+        t2 = clock()
+        stats["moves"] += 1
+        stats["truncated_terms"] += move.n_truncated
+        success = False
+        take, values = _changed_nodes(move.nodes, x, a, b, labels)
+        if len(take):
+            change = change_unchecked(problem, labels, take, values, edges.pending)
+            if change.total < 0:
+                labels[take] = values
+                energy = energy + change
+                stats["accepted_moves"] += 1
+                last_try[key] = stats["accepted_moves"]
+                success = True
+        stats["build_seconds"] += t1 - t0
+        stats["maxflow_seconds"] += t2 - t1
+        stats["update_seconds"] += clock() - t2
+        if run.record(stats["moves"], labels.reshape(problem.shape), energy=energy):
+            return None
+        return success
+
+    scheduler = _full_cycles if schedule == "full" else _adaptive_cycles
+    cycle, status = scheduler(keys, try_key, cycles)
+    if status == "stopped":
+        status = "max_iter"  # the run's own stop status (time limit, callback) takes precedence
     message = ""
-    if n_truncated:
+    if stats["truncated_terms"]:
         message = (
-            f"{n_truncated} non-regular pairwise terms were truncated over {n_moves} moves; "
-            "moves that would raise the energy were rejected"
+            f"{stats['truncated_terms']} non-regular pairwise terms were truncated over "
+            f"{stats['moves']} moves; moves that would raise the energy were rejected"
         )
-    return Outcome(labels.reshape(problem.shape), status=status, iterations=cycle, message=message, info=info)
+    return Outcome(
+        labels.reshape(problem.shape), status=status, iterations=cycle, message=message, info=stats
+    )
 
 
 def _check(order: str, ties: str, schedule: str) -> None:
@@ -370,20 +429,23 @@ def alpha_expansion(
         library's; with ``order="fixed"`` from all zeros it reproduces that library's results to
         the unit).
     schedule : {"full", "adaptive"}
-        ``full`` tries every label in every cycle; ``adaptive`` (GCO's adaptive cycles) retries
-        only the labels that changed something in the previous cycle until that stalls, then
-        runs a full cycle. Both stop only after a full cycle without change.
+        ``full`` tries every label in every cycle; ``adaptive`` runs GCO's adaptive cycles,
+        which focus on the labels that lowered the energy (see :func:`_adaptive_cycles`). Both
+        stop only after a pass over every label finds no improvement.
     """
     _check(order, ties, schedule)
     n_labels = problem.n_labels
 
-    def moves(cycle: int, current: np.ndarray) -> Iterator:
-        for alpha in _label_order(n_labels, order, seed, cycle):
-            part = current != alpha
-            b = np.full_like(current, alpha)
-            yield int(alpha), current, b, part
+    def keys(cycle: int) -> list:
+        return [int(alpha) for alpha in _label_order(n_labels, order, seed, cycle)]
 
-    return _move_making(problem, labels, run, moves, cycles=run.iterations(100), ties=ties, schedule=schedule)
+    def make_move(alpha: int, current: np.ndarray):
+        part = current != alpha
+        return (current, np.full_like(current, alpha), part) if part.any() else None
+
+    return _move_making(
+        problem, labels, run, keys, make_move, cycles=run.iterations(100), ties=ties, schedule=schedule
+    )
 
 
 @register("swap", init="zeros", monotone=True)
@@ -421,17 +483,19 @@ def alpha_beta_swap(
     # the Middlebury MRF library's order: alpha ascending, beta descending from the top label
     pairs = [(a, b) for a in range(n_labels) for b in range(n_labels - 1, a, -1)]
 
-    def moves(cycle: int, current: np.ndarray) -> Iterator:
-        sequence = pairs
-        if order == "random":
-            rng = np.random.default_rng(None if seed is None else seed + cycle)
-            sequence = [pairs[i] for i in rng.permutation(len(pairs))]
-        for alpha, beta in sequence:
-            part = (current == alpha) | (current == beta)
-            if not part.any():
-                continue
-            a = np.where(part, alpha, current)
-            b = np.where(part, beta, current)
-            yield (alpha, beta), a, b, part
+    def keys(cycle: int) -> list:
+        if order == "fixed":
+            return pairs
+        rng = np.random.default_rng(None if seed is None else seed + cycle)
+        return [pairs[i] for i in rng.permutation(len(pairs))]
 
-    return _move_making(problem, labels, run, moves, cycles=run.iterations(100), ties=ties, schedule=schedule)
+    def make_move(pair: tuple[int, int], current: np.ndarray):
+        alpha, beta = pair
+        part = (current == alpha) | (current == beta)
+        if not part.any():
+            return None
+        return np.where(part, alpha, current), np.where(part, beta, current), part
+
+    return _move_making(
+        problem, labels, run, keys, make_move, cycles=run.iterations(100), ties=ties, schedule=schedule
+    )

@@ -32,7 +32,7 @@ def main() -> None:
         problem = mrf2008_problem(scene, settings)
         L = problem.n_labels
 
-        def score(labels):
+        def score(labels, scene=scene):
             s = score_disparity(labels.astype(float), scene.gt, scene.masks)
             return s.bad("nonocc"), s.bad("all"), s.bad("disc")
 
@@ -42,16 +42,22 @@ def main() -> None:
         best = None
         for w in args.windows:
             t = time.perf_counter()
-            labels = np.argmin(cost_volume(scene.left, scene.right, n_labels=L, metric="absolute", window=w), -1)
+            labels = np.argmin(
+                cost_volume(scene.left, scene.right, n_labels=L, metric="absolute", window=w), -1
+            )
             seconds = time.perf_counter() - t
             s = score(labels)
             if best is None or s[0] < best[1][0]:
                 best = (w, s, evaluate(problem, labels).total, seconds)
         w, s, e, seconds = best
         rows.append((name, f"wta SAD window {w}x{w} (best)", *s, e, seconds))
-    widths = [max(len(f"{r[i]:.2f}" if isinstance(r[i], float) else str(r[i])) for r in rows) for i in range(7)]
+    widths = [
+        max(len(f"{r[i]:.2f}" if isinstance(r[i], float) else str(r[i])) for r in rows) for i in range(7)
+    ]
     for r in rows:
-        cells = [f"{c:.2f}" if isinstance(c, float) else (f"{c:,}" if isinstance(c, int) else str(c)) for c in r]
+        cells = [
+            f"{c:.2f}" if isinstance(c, float) else (f"{c:,}" if isinstance(c, int) else str(c)) for c in r
+        ]
         print("  ".join(c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(cells, widths))))
 
 

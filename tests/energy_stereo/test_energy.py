@@ -217,3 +217,24 @@ class TestEvaluate:
         q = p.with_lam(3)
         assert q.lam == 3 and p.lam == 1
         assert evaluate(q, np.array([[0, 2]])).total == 6
+
+
+@pytest.mark.parametrize("neighborhood", [4, 8])
+def test_evaluate_change_matches_full_evaluation(neighborhood):
+    from energy_stereo.energy import evaluate_change
+
+    rng = np.random.default_rng(neighborhood)
+    table = Smoothness.from_table(rng.integers(0, 5, size=(4, 4)))  # asymmetric on purpose
+    p = random_grid_problem(rng, (5, 6), 4, table, neighborhood)
+    labels = rng.integers(0, 4, size=p.shape)
+    for _ in range(20):
+        k = int(rng.integers(0, 12))
+        nodes = rng.integers(0, p.n_nodes, size=k)  # repeats allowed: the last value wins
+        values = rng.integers(0, 4, size=k)
+        new = labels.reshape(-1).copy()
+        new[nodes] = values
+        change = evaluate_change(p, labels, nodes, values)
+        before, after = evaluate(p, labels), evaluate(p, new.reshape(p.shape))
+        assert before + change == after
+    with pytest.raises(InputError, match="node indices"):
+        evaluate_change(p, labels, [p.n_nodes], [0])

@@ -41,31 +41,27 @@ def problems():
             yield pytest.param(case, nb, id=f"{case}-{nb or 'graph'}")
 
 
+def row_problems(problem: Problem):
+    """Each row's horizontal chain as a problem of its own."""
+    for y in range(problem.shape[0]):
+        yield (
+            y,
+            Problem(
+                problem.unary[y : y + 1],
+                problem.smoothness,
+                problem.lam,
+                weights={"horizontal": problem.weights[0][y : y + 1]},
+            ),
+        )
+
+
 def chain_optimum(problem: Problem) -> int:
     """Sum over rows of the exact minimum of each row's horizontal chain energy."""
-    total = 0
-    for y in range(problem.shape[0]):
-        row = Problem(
-            problem.unary[y : y + 1],
-            problem.smoothness,
-            problem.lam,
-            weights={"horizontal": problem.weights[0][y : y + 1]},
-        )
-        total += brute_force(row)[0]
-    return total
+    return sum(brute_force(row)[0] for _, row in row_problems(problem))
 
 
 def chain_energy(problem: Problem, labels: np.ndarray) -> int:
-    total = 0
-    for y in range(problem.shape[0]):
-        row = Problem(
-            problem.unary[y : y + 1],
-            problem.smoothness,
-            problem.lam,
-            weights={"horizontal": problem.weights[0][y : y + 1]},
-        )
-        total += evaluate(row, labels[y : y + 1]).total
-    return total
+    return sum(evaluate(row, labels[y : y + 1]).total for y, row in row_problems(problem))
 
 
 def runnable(method: str, problem: Problem) -> bool:

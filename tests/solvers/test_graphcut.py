@@ -161,12 +161,13 @@ def test_caller_arrays_untouched():
     assert np.array_equal(init, before)
 
 
+@pytest.fixture(scope="module")
+def tsukuba(data_root):
+    return mrf2008("tsukuba", data_root)
+
+
 @pytest.mark.slow
 class TestMRF2008:
-    @pytest.fixture(scope="class")
-    def tsukuba(self, data_root):
-        return mrf2008("tsukuba", data_root)
-
     def test_tsukuba_expansion_reaches_gco(self, tsukuba):
         result = solve(tsukuba, "expansion")
         assert result.energy.total <= 370_803  # GCO v3 from all zeros

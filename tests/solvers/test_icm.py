@@ -62,7 +62,9 @@ def test_lowest_ties_option():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, energy", [("tsukuba", 2_412_321), ("venus", 12_347_398), ("teddy", 3_132_733)])
+@pytest.mark.parametrize(
+    "name, energy", [("tsukuba", 2_412_321), ("venus", 12_347_398), ("teddy", 3_132_733)]
+)
 def test_reproduces_middlebury_library_icm(data_root, name, energy):
     from energy_stereo import mrf2008, mrf2008_reference
 
