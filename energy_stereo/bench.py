@@ -163,10 +163,12 @@ def bench_graphcut(
         problem = mrf2008(name, root)
         for method in methods:
             runs: dict[str, list] = {label: [] for label, _ in ours_configs}
+
             gco_runs: list = []
             gco_error = None
+            configs = ours_configs if method == "expansion" else ours_configs[:1]
             for k in range(repeat):
-                for label, options in ours_configs:
+                for label, options in configs:
                     say(f"{name}: {method} ({label}) {k + 1}/{repeat}")
                     runs[label].append(solve(problem, method, **options))
                 if has_gco and gco_error is None:
@@ -177,7 +179,7 @@ def bench_graphcut(
                         gco_error = str(exc).splitlines()[0][:120]
             peer_energy = evaluate(problem, gco_runs[0][0]).total if gco_runs else None
             peer_seconds = _median([sec for _, sec in gco_runs]) if gco_runs else None
-            for label, _ in ours_configs:
+            for label, _ in configs:
                 results = runs[label]
                 first = results[0]
                 row = BenchRow(

@@ -280,22 +280,24 @@ def _adaptive_cycles(order_of_cycle: Callable[[int], list], try_key: Callable, c
     A pass runs over a queue of keys; unsuccessful keys leave it. When fewer than half of them
     succeed, the successful ones form a new, smaller queue; when none does, the pass resumes the
     unchecked keys of the enclosing queue. It ends when a pass over the full set of keys finds no
-    success, i.e. at a local minimum for every move.
+    success, i.e. at a local minimum for every move. ``cycles`` bounds the passes that start on
+    the full set of keys (the "cycles" of this schedule); the count is returned.
     """
     table = list(order_of_cycle(1))
     sizes = [len(table)]
     start_at = 0
-    cycle = 0
+    full_passes = 0
     while sizes:
-        cycle += 1
-        if cycle > cycles:
-            return cycles, "max_iter"
+        if len(sizes) == 1:
+            if full_passes == cycles:
+                return full_passes, "max_iter"
+            full_passes += 1
         size = sizes[-1]
         first = nxt = start_at
         while nxt < size:
             outcome = try_key(table[nxt])
             if outcome is None:
-                return cycle, "stopped"
+                return full_passes, "stopped"
             if outcome:
                 nxt += 1
             else:
@@ -308,7 +310,7 @@ def _adaptive_cycles(order_of_cycle: Callable[[int], list], try_key: Callable, c
             sizes.append(size)
         else:
             start_at = 0
-    return cycle, "converged"
+    return full_passes, "converged"
 
 
 def _move_making(
@@ -457,7 +459,6 @@ def alpha_beta_swap(
     order: str = "fixed",
     seed: int | None = None,
     ties: str = "switch",
-    schedule: str = "full",
 ) -> Outcome:
     """Alpha-beta swap (Boykov, Veksler and Zabih 2001): nodes labelled alpha or beta may trade.
 
@@ -475,10 +476,11 @@ def alpha_beta_swap(
         Among optimal moves, the one that moves every undecided node to beta, or to alpha. With
         the default pair order (alpha ascending, beta descending, as the Middlebury MRF library)
         and "switch", that library's swap results are reproduced to the unit.
-    schedule : {"full", "adaptive"}
-        As for expansion, over pairs.
+
+    Swap runs full cycles only: GCO's adaptive queues, meant for expansion, stall swap in poor
+    local minima (venus: 4,955,511 against 3,141,772).
     """
-    _check(order, ties, schedule)
+    _check(order, ties, "full")
     n_labels = problem.n_labels
     # the Middlebury MRF library's order: alpha ascending, beta descending from the top label
     pairs = [(a, b) for a in range(n_labels) for b in range(n_labels - 1, a, -1)]
@@ -497,5 +499,5 @@ def alpha_beta_swap(
         return np.where(part, alpha, current), np.where(part, beta, current), part
 
     return _move_making(
-        problem, labels, run, keys, make_move, cycles=run.iterations(100), ties=ties, schedule=schedule
+        problem, labels, run, keys, make_move, cycles=run.iterations(100), ties=ties, schedule="full"
     )

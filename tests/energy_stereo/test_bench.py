@@ -17,6 +17,8 @@ def test_bench_graphcut_tsukuba(data_root, tmp_path, capsys):
     table = capsys.readouterr().out
     assert "tsukuba" in table and "energy-stereo" in table
     record = json.loads(out.read_text())
-    ours = [r for r in record["rows"] if r["implementation"] == "energy-stereo" and r["energy_name"] == "tsukuba"]
+    ours = [
+        r for r in record["rows"] if r["implementation"] == "energy-stereo" and r["energy_name"] == "tsukuba"
+    ]
     assert ours and ours[0]["energy"] <= 370_803 and ours[0]["seconds"] > 0
     assert {"build_seconds", "maxflow_seconds"} <= set(ours[0]["extra"])

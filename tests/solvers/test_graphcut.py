@@ -192,3 +192,22 @@ class TestMRF2008:
     def test_tsukuba_swap(self, tsukuba):
         result = solve(tsukuba, "swap")
         assert result.energy.total <= 372_233  # MRF 2.x swap
+
+
+@pytest.mark.parametrize("schedule", ["full", "adaptive"])
+def test_converged_result_is_expansion_optimal(schedule):
+    rng = np.random.default_rng(11)
+    problem = random_grid_problem(rng, (6, 7), 5, Smoothness.truncated_linear(2), 4)
+    result = solve(problem, "expansion", schedule=schedule)
+    assert result.status == "converged"
+    labels = result.labels.reshape(-1)
+    edges = _Edges(problem)
+    for alpha in range(5):
+        move = build_move(edges, labels, np.full_like(labels, alpha), labels != alpha)
+        _x, flow = solve_move(move, True)
+        # the best alpha-move cannot beat the converged labelling
+        assert (
+            evaluate(problem, labels.reshape(problem.shape)).total + flow - move.offset >= result.energy.total
+        )
+    with pytest.raises(ValueError, match="schedule"):
+        solve(problem, "expansion", schedule="sometimes")
