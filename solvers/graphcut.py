@@ -46,7 +46,7 @@ from energy_stereo.errors import OptionError
 
 from ._base import Outcome, Run, register
 
-__all__ = ["MoveGraph", "build_move", "solve_move"]
+__all__ = ["GraphPool", "MoveGraph", "build_move", "solve_move"]
 
 _INT32_MAX = np.iinfo(np.int32).max
 
@@ -99,8 +99,9 @@ class _Edges:
         self.index = np.full(problem.n_nodes, -1, dtype=np.int64)  # scratch, kept all -1
         self.pending = np.full(problem.n_nodes, -1, dtype=np.int64)  # scratch, kept all -1
         # scratch for the edges of a move (allocated once: fresh pages cost more than the work)
-        self.src_buffer = np.empty(self.n_edges, dtype=np.int64)
-        self.dst_buffer = np.empty(self.n_edges, dtype=np.int64)
+        # C ints: PyMaxflow converts anything else element by element (2x slower to add)
+        self.src_buffer = np.empty(self.n_edges, dtype=np.intc)
+        self.dst_buffer = np.empty(self.n_edges, dtype=np.intc)
         self.cap_buffer = np.empty(self.n_edges, dtype=problem.dtype)
 
 
@@ -216,7 +217,28 @@ def build_move(edges: _Edges, a: np.ndarray, b: np.ndarray, part: np.ndarray) ->
     )
 
 
-def solve_move(move: MoveGraph, integer: bool, *, ties: str = "switch") -> tuple[np.ndarray, int | float]:
+class GraphPool:
+    """One reusable PyMaxflow graph per capacity type.
+
+    ``reset()`` keeps a graph's memory, so later moves skip the allocation and first-touch page
+    faults of a fresh graph (about a third of a late move's cost on tsukuba).
+    """
+
+    def __init__(self) -> None:
+        self._graphs: dict = {}
+
+    def get(self, graph_type, n_nodes: int, n_edges: int):
+        graph = self._graphs.get(graph_type)
+        if graph is None:
+            graph = self._graphs[graph_type] = graph_type(n_nodes, n_edges)
+        else:
+            graph.reset()
+        return graph
+
+
+def solve_move(
+    move: MoveGraph, integer: bool, *, ties: str = "switch", pool: GraphPool | None = None
+) -> tuple[np.ndarray, int | float]:
     """Minimum cut of a move graph: ``x`` (True = take ``b``) and the max-flow value.
 
     Where several cuts are minimal, ``ties="switch"`` returns the one that moves every undecided
@@ -229,14 +251,17 @@ def solve_move(move: MoveGraph, integer: bool, *, ties: str = "switch") -> tuple
         return np.zeros(0, dtype=bool), 0
     total = np.abs(move.unary).sum() + move.cap.sum()
     graph_type = maxflow.Graph[int] if integer and total <= _INT32_MAX else maxflow.Graph[float]
-    graph = graph_type(n, len(move.src))
+    graph = (pool or GraphPool()).get(graph_type, n, len(move.src))
     ids = np.asarray(graph.add_nodes(n))
-    u = move.unary
+    # capacities in the graph's own C type: PyMaxflow converts other types element by element
+    ctype = np.intc if graph_type is maxflow.Graph[int] else np.float64
+    u = move.unary.astype(ctype, copy=False)
     pay_one, pay_zero = np.maximum(u, 0), np.maximum(-u, 0)
     switch = ties == "switch"
     if len(move.src):
         head, tail = (move.dst, move.src) if switch else (move.src, move.dst)
-        graph.add_edges(head, tail, move.cap, np.zeros_like(move.cap))
+        cap = move.cap.astype(ctype, copy=False)
+        graph.add_edges(head, tail, cap, np.zeros_like(cap))
     # a node on the sink side pays its source capacity
     if switch:
         graph.add_grid_tedges(ids, pay_zero, pay_one)
@@ -336,6 +361,7 @@ def _move_making(
         "update_seconds": 0.0,
     }
     last_try: dict = {}
+    pool = GraphPool()
     clock = time.perf_counter
     if run.record(0, labels.reshape(problem.shape), energy=energy):
         return Outcome(labels.reshape(problem.shape), iterations=0, info=stats)
@@ -355,7 +381,7 @@ def _move_making(
         t0 = clock()
         move = build_move(edges, a, b, part)
         t1 = clock()
-        x, _ = solve_move(move, edges.integer, ties=ties)
+        x, _ = solve_move(move, edges.integer, ties=ties, pool=pool)
         t2 = clock()
         stats["moves"] += 1
         stats["truncated_terms"] += move.n_truncated
