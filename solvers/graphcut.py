@@ -163,64 +163,6 @@ def _build_move_kernel(
 
 
 @nb.njit(cache=True)
-def _build_expansion_kernel(  # pragma: no cover - compiled
-    unary_by_label, indptr, other, cost, first, table, labels, alpha, nodes, index, u, gsrc, gdst, cap
-):
-    """:func:`_build_move_kernel` for an expansion move (``a = labels``, ``b = alpha``).
-
-    The same terms, with the rows and columns of ``V`` at ``alpha`` read once instead of the
-    ``b`` array and two table look-ups per edge.
-    """
-    n = nodes.shape[0]
-    for i in range(n):
-        index[nodes[i]] = i
-    to_alpha = table[:, alpha]  # V(l, alpha)
-    from_alpha = table[alpha, :]  # V(alpha, l)
-    stay = table[alpha, alpha]
-    for i in range(n):
-        p = nodes[i]
-        u[i] = unary_by_label[alpha, p]
-        u[i] -= unary_by_label[labels[p], p]
-    m = 0
-    truncated = 0
-    for i in range(n):
-        p = nodes[i]
-        lp = labels[p]
-        for e in range(indptr[p], indptr[p + 1]):
-            c = cost[e]
-            if c == 0:
-                continue
-            q = other[e]
-            j = index[q]
-            if j < 0:  # q is labelled alpha already
-                if first[e]:
-                    u[i] += c * (stay - to_alpha[lp])
-                else:
-                    u[i] += c * (stay - from_alpha[lp])
-                continue
-            if not first[e]:
-                continue
-            lq = labels[q]
-            va = c * table[lp, lq]
-            vb = c * to_alpha[lp]
-            vc = c * from_alpha[lq]
-            vd = c * stay
-            u[i] += vc - va
-            u[j] += vd - vc
-            w = vb + vc - va - vd
-            if w < 0:
-                truncated += 1
-            elif w > 0:
-                gsrc[m] = i
-                gdst[m] = j
-                cap[m] = w
-                m += 1
-    for i in range(n):
-        index[nodes[i]] = -1
-    return m, truncated
-
-
-@nb.njit(cache=True)
 def _changed_nodes(nodes, x, a, b, labels):  # pragma: no cover - compiled
     """The moving nodes whose label the cut ``x`` changes, and their new labels."""
     take = np.empty(nodes.shape[0], dtype=np.int64)
@@ -236,27 +178,34 @@ def _changed_nodes(nodes, x, a, b, labels):  # pragma: no cover - compiled
     return take[:count], values[:count]
 
 
-def build_move(
-    edges: _Edges, a: np.ndarray, b: np.ndarray, part: np.ndarray, *, alpha: int | None = None
-) -> MoveGraph:
+def build_move(edges: _Edges, a: np.ndarray, b: np.ndarray, part: np.ndarray) -> MoveGraph:
     """The graph of the binary move where node ``p`` chooses ``a[p]`` (0) or ``b[p]`` (1).
 
     ``part`` marks the nodes that take part (a boolean mask, or their indices); the others must
     have ``a == b`` (their label). Fixed neighbours contribute to the unary terms; each pairwise
     term between two moving nodes becomes an edge of capacity ``B + C - A - D`` (non-regular
-    ones, with a negative value, are truncated to 0 and counted). ``alpha`` says that the move
-    is the expansion of that label (``a`` the labelling, ``b`` all ``alpha``), for a faster
-    specialised pass.
+    ones, with a negative value, are truncated to 0 and counted).
     """
     part = np.asarray(part)
     nodes = np.flatnonzero(part) if part.dtype == bool else part.astype(np.int64)
     u = np.empty(len(nodes), dtype=edges.dtype)
     src, dst, cap = edges.src_buffer, edges.dst_buffer, edges.cap_buffer
-    common = (edges.unary_by_label, edges.indptr, edges.other, edges.cost, edges.first, edges.table)
-    if alpha is not None:
-        m, truncated = _build_expansion_kernel(*common, a, alpha, nodes, edges.index, u, src, dst, cap)
-    else:
-        m, truncated = _build_move_kernel(*common, a, b, nodes, edges.index, u, src, dst, cap)
+    m, truncated = _build_move_kernel(
+        edges.unary_by_label,
+        edges.indptr,
+        edges.other,
+        edges.cost,
+        edges.first,
+        edges.table,
+        a,
+        b,
+        nodes,
+        edges.index,
+        u,
+        src,
+        dst,
+        cap,
+    )
     # copies: the buffers are reused by the next move
     return MoveGraph(
         nodes=nodes,
@@ -395,8 +344,7 @@ def _move_making(
     """The loop shared by expansion and swap: moves keyed by a label or a label pair.
 
     ``keys(cycle)`` lists the keys of a cycle in order; ``make_move(key, labels)`` returns the move
-    ``(a, b, part, alpha)`` (``alpha`` for an expansion, else None) or None when it has no node
-    to move. A move is kept only if it lowers the
+    ``(a, b, part)`` or None when it has no node to move. A move is kept only if it lowers the
     energy. A key whose move has seen no change of the labelling since its last try is skipped
     (it would find none); ``schedule`` decides the order of tries (:data:`SCHEDULES`).
     """
@@ -429,9 +377,9 @@ def _move_making(
         spec = make_move(key, labels)
         if spec is None:
             return False
-        a, b, part, alpha = spec
+        a, b, part = spec
         t0 = clock()
-        move = build_move(edges, a, b, part, alpha=alpha)
+        move = build_move(edges, a, b, part)
         t1 = clock()
         x, _ = solve_move(move, edges.integer, ties=ties, pool=pool)
         t2 = clock()
@@ -521,7 +469,7 @@ def alpha_expansion(
 
     def make_move(alpha: int, current: np.ndarray):
         part = current != alpha
-        return (current, np.full_like(current, alpha), part, alpha) if part.any() else None
+        return (current, np.full_like(current, alpha), part) if part.any() else None
 
     return _move_making(
         problem, labels, run, keys, make_move, cycles=run.iterations(100), ties=ties, schedule=schedule
@@ -574,7 +522,7 @@ def alpha_beta_swap(
         part = (current == alpha) | (current == beta)
         if not part.any():
             return None
-        return np.where(part, alpha, current), np.where(part, beta, current), part, None
+        return np.where(part, alpha, current), np.where(part, beta, current), part
 
     return _move_making(
         problem, labels, run, keys, make_move, cycles=run.iterations(100), ties=ties, schedule="full"

@@ -211,18 +211,3 @@ def test_converged_result_is_expansion_optimal(schedule):
         )
     with pytest.raises(ValueError, match="schedule"):
         solve(problem, "expansion", schedule="sometimes")
-
-
-@pytest.mark.parametrize("neighborhood", [4, 8])
-def test_expansion_kernel_matches_generic(neighborhood):
-    rng = np.random.default_rng(21)
-    for smooth in (Smoothness.truncated_quadratic(3), Smoothness.from_table(rng.integers(0, 6, (5, 5)))):
-        problem = random_grid_problem(rng, (5, 6), 5, smooth, neighborhood)
-        edges = _Edges(problem)
-        labels = rng.integers(0, 5, size=problem.n_nodes)
-        for alpha in range(5):
-            args = (labels, np.full_like(labels, alpha), labels != alpha)
-            generic, special = build_move(edges, *args), build_move(edges, *args, alpha=alpha)
-            assert np.array_equal(generic.unary, special.unary)
-            assert np.array_equal(generic.src, special.src) and np.array_equal(generic.cap, special.cap)
-            assert generic.n_truncated == special.n_truncated
