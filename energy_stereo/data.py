@@ -149,8 +149,6 @@ def find_data_root() -> Path | None:
     for candidate in candidates:
         if (candidate / "2001").is_dir() or (candidate / "2003").is_dir():
             return candidate
-    if env:
-        return None
     return None
 
 

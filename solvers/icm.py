@@ -8,7 +8,6 @@ import numpy as np
 from energy_stereo.errors import OptionError
 
 from ._base import Outcome, Run, register
-from ._graph import adjacency
 
 SCHEDULES = ("sequential", "checkerboard")
 
@@ -114,13 +113,13 @@ def iterated_conditional_modes(
     max_sweeps = run.iterations(100)
     if run.record(0, labels):
         return Outcome(labels, iterations=0)
-    adj = adjacency(problem)
+    indptr, other, weight, first = problem.incidence()
     args = (
         np.ascontiguousarray(problem.unary_flat(), dtype=dtype),
-        adj.indptr,
-        adj.nbr,
-        adj.cost,
-        adj.first,
+        indptr,
+        other,
+        (weight * problem.lam).astype(dtype),
+        first,
         np.ascontiguousarray(problem.V, dtype=dtype),
         flat,
         ties == "lowest",
