@@ -687,12 +687,12 @@ class Problem:
             object.__setattr__(self, "_edge_cache", cache)  # a cache, not a change of value
         return self._edge_cache
 
-    def incidence(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Edges at every node in CSR form ``(indptr, other_end, weight, first)``, cached.
+    def incidence(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Edges at every node in CSR form ``(indptr, other_end, weight, first, edge)``, cached.
 
         The edges of node ``p`` are ``indptr[p]:indptr[p+1]``; ``first`` is True where ``p`` is
         the edge's first end (the pairwise term reads ``V[l_p, l_q]``), False where it is the
-        second (``V[l_q, l_p]``).
+        second (``V[l_q, l_p]``); ``edge`` is the edge's position in :meth:`edges`.
         """
         if self._incidence is None:
             src, dst, weight = self.edges()
@@ -708,6 +708,7 @@ class Problem:
                     np.concatenate([dst, src])[order],
                     np.concatenate([weight, weight])[order],
                     np.concatenate([np.ones(len(src), bool), np.zeros(len(dst), bool)])[order],
+                    np.concatenate([np.arange(len(src)), np.arange(len(src))])[order],
                 )
             )
             object.__setattr__(self, "_incidence", cache)  # a cache, not a change of value
@@ -876,7 +877,7 @@ def change_unchecked(
     new int64 labels, ``pending`` an int64 scratch array of ``n_nodes`` entries, all -1 (left so).
     """
     dtype = problem.dtype
-    indptr, other, weight, first = problem.incidence()
+    indptr, other, weight, first, _ = problem.incidence()
     data, smooth = _change_kernel(
         problem.unary_flat(),
         np.ascontiguousarray(problem.V, dtype=dtype),

@@ -36,14 +36,56 @@ def kernel_args(problem):
     return KIND_CODES[smooth.kind], dtype.type(trunc), np.ascontiguousarray(problem.V, dtype=dtype)
 
 
+def window_reach(problem, widest: int = 3) -> int:
+    """For Potts and the truncated families, the largest label distance ``R`` with
+    ``V(d) < truncation`` when ``R <= widest`` (else -1): then
+    :func:`min_convolve_window` computes the min-convolution from ``2R + 1`` shifted copies."""
+    smooth = problem.smoothness
+    if smooth.kind not in ("potts", "truncated_linear", "truncated_quadratic"):
+        return -1
+    row = np.asarray(problem.V[0], dtype=np.float64)
+    cap = 1.0 if smooth.kind == "potts" else float(smooth.truncation)
+    below = np.flatnonzero(row < cap)
+    reach = int(below.max()) if below.size else 0
+    return reach if reach <= widest else -1
+
+
+@nb.njit(cache=True)
+def min_convolve_window(m, lowest, c, cap, distances, reach, out):  # pragma: no cover - compiled
+    """``out[l] = min(lowest + c cap, min_{|d| <= reach} m[l + d] + c V(d))`` with
+    ``distances[d] = V(d)``: the min-convolution of a translation-invariant term that is
+    constant (``cap``) beyond ``reach``. Loops without a carried dependency (SIMD-friendly)."""
+    n = m.shape[0]
+    jump = lowest + c * cap
+    for l in range(n):
+        out[l] = m[l] if m[l] < jump else jump
+    for d in range(1, reach + 1):
+        cd = c * distances[d]
+        for l in range(d, n):
+            val = m[l - d] + cd
+            if val < out[l]:
+                out[l] = val
+        for l in range(n - d):
+            val = m[l + d] + cd
+            if val < out[l]:
+                out[l] = val
+
+
 @nb.njit(cache=True)
 def min_convolve(m, c, kind, trunc, table, out, v, z):  # pragma: no cover - compiled
     """``out[l] = min_l' m[l'] + c * V(l', l)``; ``v`` (int64, L) and ``z`` (float64, L+1) are scratch."""
-    n = m.shape[0]
     lowest = m[0]
-    for l in range(1, n):
+    for l in range(1, m.shape[0]):
         if m[l] < lowest:
             lowest = m[l]
+    min_convolve_from(m, lowest, c, kind, trunc, table, out, v, z)
+
+
+@nb.njit(cache=True)
+def min_convolve_from(m, lowest, c, kind, trunc, table, out, v, z):  # pragma: no cover - compiled
+    """:func:`min_convolve` given ``lowest = min(m)``. For the parametric families (``V >= 0``,
+    ``V(l, l) = 0``) the minimum of ``out`` is then ``lowest`` too."""
+    n = m.shape[0]
     if kind == TABLE:
         for l in range(n):
             best = m[0] + c * table[0, l]

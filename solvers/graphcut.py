@@ -85,7 +85,7 @@ class _Edges:
     """The problem's edges at every node (CSR) with costs ``lambda * w``, built once per run."""
 
     def __init__(self, problem) -> None:
-        indptr, other, weight, first = problem.incidence()
+        indptr, other, weight, first, _ = problem.incidence()
         self.indptr, self.other, self.first = indptr, other, first
         self.cost = (weight * problem.lam).astype(problem.dtype)
         self.table = np.ascontiguousarray(problem.V, dtype=problem.dtype)

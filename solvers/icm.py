@@ -113,7 +113,7 @@ def iterated_conditional_modes(
     max_sweeps = run.iterations(100)
     if run.record(0, labels):
         return Outcome(labels, iterations=0)
-    indptr, other, weight, first = problem.incidence()
+    indptr, other, weight, first, _ = problem.incidence()
     args = (
         np.ascontiguousarray(problem.unary_flat(), dtype=dtype),
         indptr,

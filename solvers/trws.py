@@ -1,0 +1,112 @@
+"""Sequential tree-reweighted message passing (TRW-S) with its certified lower bound."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from energy_stereo.energy import EnergyTerms, Problem, evaluate
+from energy_stereo.errors import OptionError
+
+from ._base import Outcome, Run, register
+from ._messages import Graph, decode_sequential, new_messages, run_pass, sequential_schedule
+
+#: Iterations when ``max_iter`` is not given (the Middlebury comparison ran 500).
+DEFAULT_ITERATIONS = 500
+
+
+def certified(problem: Problem, energy: float, bound: float, gap_tol: float) -> bool:
+    """True when ``energy`` is provably within ``gap_tol`` (relative) of the minimum.
+
+    For integer problems the minimum is an integer ``>= bound``, so ``energy <= ceil(bound)``
+    proves optimality. ``bound`` carries floating-point rounding; a margin of ``1e-9`` relative
+    covers it.
+    """
+    margin = 1e-9 * max(1.0, abs(bound))
+    if problem.is_integer and energy <= math.ceil(bound - margin):
+        return True
+    return energy - bound <= gap_tol * abs(energy) + margin
+
+
+def check_gap_tol(gap_tol: float) -> float:
+    if isinstance(gap_tol, bool) or not isinstance(gap_tol, (int, float)) or not gap_tol >= 0:
+        raise OptionError(f"gap_tol must be a number >= 0, got {gap_tol!r}")
+    return float(gap_tol)
+
+
+@register("trws", init=None)
+def trws(problem: Problem, labels: None, run: Run, *, gap_tol: float = 0.0) -> Outcome:
+    """Sequential tree-reweighted message passing (TRW-S) with a lower bound every iteration.
+
+    Each iteration is a forward pass over the nodes in the schedule's order (messages to later
+    nodes) and a backward pass in reverse (messages to earlier nodes), with node weights
+    ``gamma_i = 1 / max(n_forward, n_backward)`` (the monotonic chains of the order). The
+    backward pass yields Kolmogorov's lower bound on the minimum energy, which never decreases.
+    The labelling is decoded after every iteration as in the paper: in the schedule's order,
+    each node takes the label minimising its data cost, the pairwise terms to the nodes already
+    labelled and the messages from the others. The result is the lowest-energy labelling met.
+
+    On a 4-connected grid the order is raster order; the passes run as a wavefront of blocks
+    on all cores with the same result. Messages use one vector per edge (the reparametrisation
+    trick of the paper), O(L) per update for the parametric families and O(L^2) for a table.
+
+    Stops after ``max_iter`` iterations (default 500), at ``time_limit``, or when the energy
+    and the bound meet: ``energy - bound <= gap_tol * energy`` or, for integer problems,
+    ``energy <= ceil(bound)`` (a proof of optimality; status ``converged``).
+
+    Parameters
+    ----------
+    gap_tol : float
+        Relative gap between energy and bound at which to stop (0: only at proven optimality).
+
+    References
+    ----------
+    V. Kolmogorov, "Convergent Tree-Reweighted Message Passing for Energy Minimization", IEEE
+    TPAMI 28(10), 2006. M. J. Wainwright, T. S. Jaakkola and A. S. Willsky, "MAP estimation via
+    agreement on trees: message-passing and linear programming", IEEE Trans. Inf. Theory 51(11),
+    2005.
+    """
+    gap_tol = check_gap_tol(gap_tol)
+    graph = Graph.of(problem)
+    schedule = sequential_schedule(problem, graph)
+    msgs = new_messages(graph, 1)
+    max_iter = run.iterations(DEFAULT_ITERATIONS)
+    best: tuple[np.ndarray, EnergyTerms, int] | None = None
+    best_bound = -math.inf
+    status = "max_iter"
+    iteration = 0
+
+    def keep(current: np.ndarray, energy: EnergyTerms, it: int) -> None:
+        nonlocal best
+        if best is None or energy.total < best[1].total:
+            best = (current, energy, it)
+
+    if max_iter == 0:
+        current = decode_sequential(graph, schedule, msgs)
+        energy = evaluate(problem, current.reshape(problem.shape))
+        keep(current, energy, 0)
+        run.record(0, current.reshape(problem.shape), energy=energy)
+    for iteration in range(1, max_iter + 1):
+        run_pass(graph, schedule, msgs, backward=False, gamma=schedule.gamma)
+        bound, _ = run_pass(graph, schedule, msgs, backward=True, gamma=schedule.gamma, bound=True)
+        best_bound = max(best_bound, bound)
+        current = decode_sequential(graph, schedule, msgs).reshape(problem.shape)
+        energy = evaluate(problem, current)
+        keep(current, energy, iteration)
+        stop = run.record(iteration, current, bound=bound, energy=energy)
+        assert best is not None
+        if certified(problem, float(best[1].total), best_bound, gap_tol):
+            status = "converged"
+            break
+        if stop:
+            break
+    assert best is not None
+    return Outcome(
+        best[0].reshape(problem.shape),
+        status=status,
+        lower_bound=None if best_bound == -math.inf else best_bound,
+        iterations=iteration,
+        message="the lowest-energy labelling of all iterations; lower_bound is TRW-S's bound",
+        info={"schedule": schedule.description, "best_iteration": best[2]},
+    )
