@@ -74,7 +74,9 @@ def test_exact_on_chains_and_trees(case):
 def test_trws_bound_is_valid_and_monotone(case, neighborhood):
     for seed in range(4):
         rng = np.random.default_rng(100 + seed)
-        grid = random_grid_problem(rng, (3, 3), 3, smoothness(case, rng, 3), neighborhood or 4, integer=seed != 3)
+        grid = random_grid_problem(
+            rng, (3, 3), 3, smoothness(case, rng, 3), neighborhood or 4, integer=seed != 3
+        )
         if neighborhood is None:
             src, dst, w = grid.edges()
             edges = np.concatenate([np.stack([src, dst], 1), [[0, 8], [2, 6]]])
