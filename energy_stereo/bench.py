@@ -27,7 +27,7 @@ import numpy as np
 from .energy import Problem, evaluate
 from .errors import InputError
 
-__all__ = ["BenchRow", "bench_graphcut", "main"]
+__all__ = ["BenchRow", "MessageRow", "bench_graphcut", "bench_messages", "main"]
 
 
 @dataclass
@@ -111,7 +111,7 @@ def _median(values: Sequence[float]) -> float:
     return float(np.median(np.asarray(values, dtype=np.float64)))
 
 
-def _warm_up(method: str) -> None:
+def _warm_up(method: str, **options: Any) -> None:
     """Compile (or load from numba's cache) our kernels on a tiny integer problem."""
     from solvers import solve
 
@@ -123,7 +123,7 @@ def _warm_up(method: str) -> None:
         1,
         weights=[np.ones((2, 1), np.int64), np.ones((1, 2), np.int64)],
     )
-    solve(tiny, method)
+    solve(tiny, method, **options)
 
 
 def bench_graphcut(
@@ -251,6 +251,190 @@ def bench_graphcut(
     return rows
 
 
+#: The message-passing runs of ``bench messages``: label -> (method, options, library solver).
+MESSAGE_RUNS: dict[str, tuple[str, dict[str, Any], str]] = {
+    "trws": ("trws", {}, "trw-s"),
+    "bp-m": ("bp", {"variant": "M"}, "bp-m"),
+    "bp-s": ("bp", {"variant": "S"}, "bp-s"),
+}
+
+
+@dataclass
+class MessageRow:
+    """One message-passing run of ``bench messages``."""
+
+    energy_name: str
+    method: str
+    energy: int | float
+    bound: float | None  # this run's lower bound (TRW-S)
+    best_bound: float | None  # the best bound of all runs on this energy
+    gap: float | None  # energy / best_bound - 1
+    iterations: int
+    seconds: float
+    seconds_per_iteration: float
+    seconds_to_1pct: float | None  # first time the energy was within 1 % of best_bound
+    seconds_to_01pct: float | None  # ... within 0.1 %
+    status: str
+    library_energy: int | None = None
+    library_bound: float | None = None
+    library_seconds: float | None = None
+    ratio_to_library: float | None = None  # seconds / library seconds (reference machine)
+    profile: dict[str, float] = field(default_factory=dict)  # share of time per phase
+    bad: dict[str, float] = field(default_factory=dict)  # bad-pixel % (> 1 px) per region
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _time_within(history, bound: float | None, fraction: float) -> float | None:
+    if bound is None or bound <= 0:
+        return None
+    return _time_to_reach(history, bound * (1.0 + fraction))
+
+
+def bench_messages(
+    names: Sequence[str] = ("tsukuba", "venus", "teddy"),
+    *,
+    methods: Sequence[str] = ("trws", "bp-m", "bp-s"),
+    iterations: int = 500,
+    repeat: int = 1,
+    root: Path | str | None = None,
+    progress: Callable[[str], None] | None = None,
+    peers: bool = True,
+) -> list[MessageRow]:
+    """Run TRW-S, BP-M and BP-S for ``iterations`` iterations on the mrf2008 energies.
+
+    Each row gives the energy reached, TRW-S's bound and the gap to the best bound of the run,
+    seconds (median of ``repeat`` interleaved runs), seconds per iteration, the time to come
+    within 1 % and 0.1 % of the best bound, the share of time in message passes, decoding and
+    evaluation, the bad-pixel % (error > 1 px) per region against the ground truth, and beside
+    them the Middlebury library's figures. No peer of these solvers is
+    installable, so ``ratio_to_library`` compares with the library's times measured on the
+    project's 2-core reference machine (``shared/benchmarks.md``), not in this run: read it as
+    indicative. ``peers`` is accepted for a uniform interface and ignored.
+    """
+    from solvers import solve
+
+    from .benchmarks import MRF2008_LIBRARY, mrf2008_problem, mrf2008_scene
+    from .evaluation import score_disparity
+
+    del peers
+    if repeat < 1:
+        raise InputError(f"repeat must be >= 1, got {repeat}")
+    if iterations < 1:
+        raise InputError(f"iterations must be >= 1, got {iterations}")
+    unknown = [m for m in methods if m not in MESSAGE_RUNS]
+    if unknown:
+        raise InputError(f"unknown method(s) {', '.join(unknown)}; valid: {', '.join(MESSAGE_RUNS)}")
+    say = progress or (lambda _msg: None)
+    for method, options, _ in MESSAGE_RUNS.values():
+        _warm_up(method, **options)
+    rows: list[MessageRow] = []
+    for name in names:
+        scene = mrf2008_scene(name, root)
+        problem = mrf2008_problem(scene, name)
+        runs: dict[str, list] = {m: [] for m in methods}
+        for k in range(repeat):
+            for label in methods:
+                method, options, _ = MESSAGE_RUNS[label]
+                say(f"{name}: {label} {k + 1}/{repeat}")
+                runs[label].append(solve(problem, method, max_iter=iterations, **options))
+        bounds = [r.lower_bound for rs in runs.values() for r in rs if r.lower_bound is not None]
+        best_bound = max(bounds) if bounds else None
+        for label in methods:
+            results = runs[label]
+            first = results[0]
+            seconds = _median([r.seconds for r in results])
+            phases = ("pass_seconds", "decode_seconds", "evaluate_seconds")
+            spent = {p: _median([r.info[p] for r in results]) for p in phases}
+            library = MRF2008_LIBRARY.get((name, MESSAGE_RUNS[label][2]))
+            scores = score_disparity(problem.to_disparity(first.labels), scene.gt, scene.masks)
+            rows.append(
+                MessageRow(
+                    name,
+                    label,
+                    first.energy.total,
+                    first.lower_bound,
+                    best_bound,
+                    None if not best_bound else float(first.energy.total) / best_bound - 1.0,
+                    first.iterations,
+                    seconds,
+                    seconds / max(first.iterations, 1),
+                    _median_or_none([_time_within(r.history, best_bound, 0.01) for r in results]),
+                    _median_or_none([_time_within(r.history, best_bound, 0.001) for r in results]),
+                    first.status,
+                    library_energy=library.energy if library else None,
+                    library_bound=library.bound if library else None,
+                    library_seconds=library.seconds if library else None,
+                    ratio_to_library=seconds / library.seconds if library and library.seconds else None,
+                    profile={p.removesuffix("_seconds"): spent[p] / seconds for p in phases},
+                    bad={region: scores.bad(region) for region in scores.regions},
+                    extra={key: first.info[key] for key in ("best_iteration", "schedule")},
+                )
+            )
+    return rows
+
+
+def _median_or_none(values: Sequence[float | None]) -> float | None:
+    return None if any(v is None for v in values) else _median(values)  # type: ignore[arg-type]
+
+
+def _table(head: list[str], body: list[list[str]]) -> str:
+    table = [head, *body]
+    widths = [max(len(row[i]) for row in table) for i in range(len(head))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in table]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _num(value: float | None, fmt: str) -> str:
+    return "-" if value is None else format(value, fmt)
+
+
+def format_message_rows(rows: Sequence[MessageRow]) -> str:
+    """``bench messages`` as a plain-text table."""
+    head = [
+        "energy",
+        "method",
+        "energy",
+        "bound",
+        "gap %",
+        "iter",
+        "seconds",
+        "s/iter",
+        "s to 1%",
+        "s to 0.1%",
+        "pass/decode/eval %",
+        "bad % nonocc/all/disc",
+        "library E",
+        "library s",
+        "ratio",
+        "status",
+    ]
+    body = []
+    for r in rows:
+        shares = "/".join(f"{100 * r.profile[p]:.0f}" for p in ("pass", "decode", "evaluate"))
+        body.append(
+            [
+                r.energy_name,
+                r.method,
+                f"{r.energy:,}",
+                _num(r.bound, ",.1f"),
+                _num(None if r.gap is None else 100 * r.gap, ".3f"),
+                str(r.iterations),
+                f"{r.seconds:.2f}",
+                f"{r.seconds_per_iteration:.4f}",
+                _num(r.seconds_to_1pct, ".2f"),
+                _num(r.seconds_to_01pct, ".2f"),
+                shares,
+                "/".join(f"{r.bad[k]:.2f}" for k in ("nonocc", "all", "disc") if k in r.bad),
+                _num(r.library_energy, ","),
+                _num(r.library_seconds, ".1f"),
+                _num(r.ratio_to_library, ".2f"),
+                r.status,
+            ]
+        )
+    return _table(head, body)
+
+
 def format_rows(rows: Sequence[BenchRow]) -> str:
     """The benchmark as a plain-text table."""
     head = [
@@ -281,13 +465,18 @@ def format_rows(rows: Sequence[BenchRow]) -> str:
                 r.status + (f" ({r.note})" if r.note and r.status != "converged" else ""),
             ]
         )
-    widths = [max(len(row[i]) for row in table) for i in range(len(head))]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in table]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(lines)
+    return _table(head, table[1:])
 
 
-BENCHMARKS: dict[str, Callable[..., list[BenchRow]]] = {"graphcut": bench_graphcut}
+BENCHMARKS: dict[str, Callable[..., list[Any]]] = {
+    "graphcut": bench_graphcut,
+    "messages": bench_messages,
+}
+FORMATS: dict[str, Callable[[Sequence[Any]], str]] = {
+    "graphcut": format_rows,
+    "messages": format_message_rows,
+}
+DEFAULT_METHODS = {"graphcut": ["expansion", "swap"], "messages": list(MESSAGE_RUNS)}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -299,7 +488,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=["tsukuba", "venus", "teddy"],
         help="mrf2008 energies (default all three)",
     )
-    parser.add_argument("--methods", nargs="+", default=["expansion", "swap"])
+    parser.add_argument(
+        "--methods",
+        nargs="+",
+        help="graphcut: expansion swap (default both); messages: trws bp-m bp-s (default all)",
+    )
+    parser.add_argument(
+        "--iterations", type=int, default=500, help="messages: iterations per run (default 500)"
+    )
     parser.add_argument("--no-peers", action="store_true", help="run only energy-stereo")
     parser.add_argument("--repeat", type=int, default=1, help="interleaved repeats; median times")
     parser.add_argument("--json", help="write the records to this JSON file")
@@ -312,12 +508,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if tty:
             print("\r" + msg[:100].ljust(100), end="", file=sys.stderr, flush=True)
 
-    rows = BENCHMARKS[args.suite](
-        args.energies, methods=args.methods, peers=not args.no_peers, repeat=args.repeat, progress=progress
-    )
+    options: dict[str, Any] = {"peers": not args.no_peers, "repeat": args.repeat, "progress": progress}
+    if args.suite == "messages":
+        options["iterations"] = args.iterations
+    methods = args.methods or DEFAULT_METHODS[args.suite]
+    rows = BENCHMARKS[args.suite](args.energies, methods=methods, **options)
     if tty:
         print("\r" + " " * 100 + "\r", end="", file=sys.stderr)
-    print(format_rows(rows))
+    print(FORMATS[args.suite](rows))
     if args.json:
         from .io import atomic_write_bytes
 

@@ -25,7 +25,15 @@ from .data import Scene, load_middlebury
 from .energy import Problem, Smoothness
 from .errors import InputError
 
-__all__ = ["MRF2008", "MRF2008Settings", "mrf2008", "mrf2008_reference", "mrf2008_scene"]
+__all__ = [
+    "MRF2008",
+    "MRF2008_LIBRARY",
+    "LibraryFigure",
+    "MRF2008Settings",
+    "mrf2008",
+    "mrf2008_reference",
+    "mrf2008_scene",
+]
 
 
 @dataclass(frozen=True)
@@ -47,6 +55,36 @@ MRF2008: dict[str, MRF2008Settings] = {
     "tsukuba": MRF2008Settings(16, False, None, 1, 2, 20, 8, 2, 16),
     "venus": MRF2008Settings(20, True, 16, 2, 7, 50, None, None, 8),
     "teddy": MRF2008Settings(60, False, 16, 1, 1, 10, 10, 3, 4),
+}
+
+
+@dataclass(frozen=True)
+class LibraryFigure:
+    """What the Middlebury MRF library (2.x, C++) reached on an mrf2008 energy, as measured on
+    this project's 2-core reference machine (``shared/benchmarks.md``); seconds may be unknown."""
+
+    energy: int
+    seconds: float | None = None
+    bound: float | None = None
+
+
+#: The library's figures by ``(energy, solver)``; solvers: expansion, swap, trw-s, bp-m, bp-s, icm.
+MRF2008_LIBRARY: dict[tuple[str, str], LibraryFigure] = {
+    ("tsukuba", "expansion"): LibraryFigure(370_825, 2.7),
+    ("tsukuba", "swap"): LibraryFigure(372_233, 3.0),
+    ("tsukuba", "trw-s"): LibraryFigure(369_279, 22.9, 369_217.6),
+    ("tsukuba", "bp-m"): LibraryFigure(406_896, 18.1),
+    ("tsukuba", "bp-s"): LibraryFigure(427_036, 3.3),
+    ("tsukuba", "icm"): LibraryFigure(2_412_321, 0.4),
+    ("venus", "expansion"): LibraryFigure(3_125_962, 9.2),
+    ("venus", "swap"): LibraryFigure(3_141_772, 7.7),
+    ("venus", "trw-s"): LibraryFigure(3_048_391, 128.0, 3_047_927.8),
+    ("venus", "bp-m"): LibraryFigure(3_099_752),
+    ("venus", "bp-s"): LibraryFigure(3_358_967),
+    ("teddy", "expansion"): LibraryFigure(1_344_017, 19.9),
+    ("teddy", "trw-s"): LibraryFigure(1_345_305, 177.6, 1_337_067.4),
+    ("teddy", "bp-m"): LibraryFigure(1_393_301, 179.0),
+    ("teddy", "bp-s"): LibraryFigure(1_430_088, 77.0),
 }
 
 

@@ -244,12 +244,20 @@ def run_pass(
     bound: bool = False,
     damping: float = 0.0,
     track: bool = False,
+    decode_into: np.ndarray | None = None,
 ) -> tuple[float, float]:
     """One pass of the schedule; returns ``(bound contribution, largest message change)``.
 
-    The change is measured only with ``track`` (or damping); otherwise it is 0.
+    The change is measured only with ``track`` (or damping); otherwise it is 0. With
+    ``decode_into`` (forward passes), each node is also decoded as :func:`decode_sequential`
+    does from the messages as they stand when the pass reaches it -- the labelling of the
+    previous iteration, at no extra sweep over memory.
     """
     track = track or damping > 0.0
+    decode = decode_into is not None
+    if decode and backward:
+        raise ValueError("decoding runs on forward passes only")
+    labels = decode_into if decode else np.zeros(1, dtype=np.int64)
     n_tasks = len(schedule.task_ptr) - 1
     task_bound = np.zeros(n_tasks)
     task_change = np.zeros(n_tasks)
@@ -257,9 +265,11 @@ def run_pass(
         graph.unary,
         gamma,
         graph.indptr,
+        graph.other,
         graph.edge,
         graph.cost,
         graph.first,
+        schedule.rank,
         schedule.backward if backward else schedule.forward,
         schedule.order,
         schedule.task_ptr,
@@ -275,6 +285,8 @@ def run_pass(
         graph.cap,
         damping,
         track,
+        decode,
+        labels,
         task_bound,
         task_change,
     )
@@ -286,9 +298,11 @@ def _pass_kernel(  # pragma: no cover - compiled
     unary,
     gamma,
     indptr,
+    other,
     edge,
     cost,
     first,
+    rank,
     update,
     order,
     task_ptr,
@@ -304,6 +318,8 @@ def _pass_kernel(  # pragma: no cover - compiled
     cap,
     damping,
     track,
+    decode,
+    labels,
     task_bound,
     task_change,
 ):
@@ -314,6 +330,7 @@ def _pass_kernel(  # pragma: no cover - compiled
         level = n_levels - 1 - step if backward else step
         for t in nb.prange(level_ptr[level], level_ptr[level + 1]):
             belief = np.empty(n_labels)
+            conditional = np.empty(n_labels)
             src = np.empty(n_labels)
             out = np.empty(n_labels)
             v = np.empty(n_labels, dtype=np.int64)
@@ -326,11 +343,34 @@ def _pass_kernel(  # pragma: no cover - compiled
                 i = order[b - 1 - s] if backward else order[a + s]
                 for l in range(n_labels):
                     belief[l] = unary[i, l]
+                if decode:
+                    for l in range(n_labels):
+                        conditional[l] = unary[i, l]
                 for k in range(indptr[i], indptr[i + 1]):
                     slot_in = (1 if first[k] else 0) if two else 0
                     e = edge[k]
                     for l in range(n_labels):
                         belief[l] += msgs[e, slot_in, l]
+                    if decode:
+                        j = other[k]
+                        if rank[j] < rank[i]:
+                            lj = labels[j]
+                            c = cost[k]
+                            if first[k]:
+                                for l in range(n_labels):
+                                    conditional[l] += c * table[l, lj]
+                            else:
+                                for l in range(n_labels):
+                                    conditional[l] += c * table[lj, l]
+                        else:
+                            for l in range(n_labels):
+                                conditional[l] += msgs[e, slot_in, l]
+                if decode:
+                    best = 0
+                    for l in range(1, n_labels):
+                        if conditional[l] < conditional[best]:
+                            best = l
+                    labels[i] = best
                 if bound:
                     lowest = belief[0]
                     for l in range(1, n_labels):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from energy_stereo.energy import EnergyTerms, Problem, evaluate, grid_edge_slices
@@ -223,9 +225,13 @@ def belief_propagation(
     status = "max_iter"
     iteration = 0
 
+    clock = {"pass_seconds": 0.0, "decode_seconds": 0.0, "evaluate_seconds": 0.0}
+
     def keep(current: np.ndarray, it: int) -> bool:
         nonlocal best
+        start = time.perf_counter()
         energy = evaluate(problem, current)
+        clock["evaluate_seconds"] += time.perf_counter() - start
         if best is None or energy.total < best[1].total:
             best = (current, energy, it)
         return run.record(it, current, energy=energy)
@@ -233,8 +239,13 @@ def belief_propagation(
     if max_iter == 0:
         keep(level.decode(decode), 0)
     for iteration in range(1, max_iter + 1):
+        t0 = time.perf_counter()
         change = level.iterate(damping)
-        stop = keep(level.decode(decode), iteration)
+        t1 = time.perf_counter()
+        current = level.decode(decode)
+        clock["pass_seconds"] += t1 - t0
+        clock["decode_seconds"] += time.perf_counter() - t1
+        stop = keep(current, iteration)
         if change <= tol:
             status = "converged"
             break
@@ -253,5 +264,6 @@ def belief_propagation(
             "schedule": schedule,
             "levels": len(pyramid),
             "best_iteration": best[2],
+            **clock,
         },
     )

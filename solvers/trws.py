@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -75,38 +76,58 @@ def trws(problem: Problem, labels: None, run: Run, *, gap_tol: float = 0.0) -> O
     best: tuple[np.ndarray, EnergyTerms, int] | None = None
     best_bound = -math.inf
     status = "max_iter"
-    iteration = 0
 
-    def keep(current: np.ndarray, energy: EnergyTerms, it: int) -> None:
-        nonlocal best
+    clock = {"pass_seconds": 0.0, "decode_seconds": 0.0, "evaluate_seconds": 0.0}
+    previous: tuple[np.ndarray, EnergyTerms] | None = None
+
+    def finish(it: int, bound: float | None, current: np.ndarray) -> bool:
+        """Evaluate and record iteration ``it``'s labelling; True when the run must stop."""
+        nonlocal best, previous, status
+        start = time.perf_counter()
+        current = current.reshape(problem.shape)
+        if previous is not None and np.array_equal(previous[0], current):
+            energy = previous[1]  # the same labelling as the iteration before
+        else:
+            energy = evaluate(problem, current)
+        previous = (current, energy)
+        clock["evaluate_seconds"] += time.perf_counter() - start
         if best is None or energy.total < best[1].total:
             best = (current, energy, it)
+        stop = run.record(it, current, bound=bound, energy=energy)
+        if bound is not None and certified(problem, float(best[1].total), best_bound, gap_tol):
+            status = "converged"
+            return True
+        return stop
 
-    if max_iter == 0:
-        current = decode_sequential(graph, schedule, msgs)
-        energy = evaluate(problem, current.reshape(problem.shape))
-        keep(current, energy, 0)
-        run.record(0, current.reshape(problem.shape), energy=energy)
-    for iteration in range(1, max_iter + 1):
-        run_pass(graph, schedule, msgs, backward=False, gamma=schedule.gamma)
+    # Iteration t's labelling is decoded during the forward pass of iteration t + 1 (the same
+    # result as decoding after the backward pass, without another sweep over the messages).
+    pending: tuple[int, float] | None = None
+    stopped = False
+    for it in range(1, max_iter + 1):
+        t0 = time.perf_counter()
+        decoded = np.empty(problem.n_nodes, dtype=np.int64) if pending else None
+        run_pass(graph, schedule, msgs, backward=False, gamma=schedule.gamma, decode_into=decoded)
+        clock["pass_seconds"] += time.perf_counter() - t0
+        if pending is not None and finish(*pending, decoded):
+            stopped = True
+            break
+        t0 = time.perf_counter()
         bound, _ = run_pass(graph, schedule, msgs, backward=True, gamma=schedule.gamma, bound=True)
         best_bound = max(best_bound, bound)
-        current = decode_sequential(graph, schedule, msgs).reshape(problem.shape)
-        energy = evaluate(problem, current)
-        keep(current, energy, iteration)
-        stop = run.record(iteration, current, bound=bound, energy=energy)
-        assert best is not None
-        if certified(problem, float(best[1].total), best_bound, gap_tol):
-            status = "converged"
-            break
-        if stop:
-            break
+        clock["pass_seconds"] += time.perf_counter() - t0
+        pending = (it, bound)
+    if not stopped:
+        t0 = time.perf_counter()
+        decoded = decode_sequential(graph, schedule, msgs)
+        clock["decode_seconds"] += time.perf_counter() - t0
+        finish(*(pending or (0, None)), decoded)
     assert best is not None
+    iteration = pending[0] if pending else 0
     return Outcome(
         best[0].reshape(problem.shape),
         status=status,
         lower_bound=None if best_bound == -math.inf else best_bound,
         iterations=iteration,
         message="the lowest-energy labelling of all iterations; lower_bound is TRW-S's bound",
-        info={"schedule": schedule.description, "best_iteration": best[2]},
+        info={"schedule": schedule.description, "best_iteration": best[2], **clock},
     )

@@ -22,3 +22,30 @@ def test_bench_graphcut_tsukuba(data_root, tmp_path, capsys):
     ]
     assert ours and ours[0]["energy"] <= 370_803 and ours[0]["seconds"] > 0
     assert {"build_seconds", "maxflow_seconds"} <= set(ours[0]["extra"])
+
+
+def test_bench_messages_tsukuba(data_root, tmp_path, capsys):
+    out = tmp_path / "mp.json"
+    argv = ["messages", "--energies", "tsukuba", "--iterations", "30", "--json", str(out)]
+    assert main(argv) == 0
+    table = capsys.readouterr().out
+    assert "trws" in table and "bp-m" in table and "bp-s" in table
+    record = json.loads(out.read_text())
+    rows = {r["method"]: r for r in record["rows"]}
+    trws = rows["trws"]
+    assert trws["bound"] == trws["best_bound"] and trws["bound"] <= trws["energy"]
+    assert trws["iterations"] == 30 and trws["library_energy"] == 369_279
+    assert trws["seconds_to_1pct"] is not None and trws["seconds_to_1pct"] <= trws["seconds"]
+    assert set(trws["profile"]) == {"pass", "decode", "evaluate"} and 0.8 < sum(trws["profile"].values()) <= 1
+    for row in rows.values():
+        assert row["gap"] == pytest.approx(row["energy"] / trws["best_bound"] - 1)
+        assert {"nonocc", "all", "disc"} <= set(row["bad"]) and 0 < row["bad"]["nonocc"] < 20
+
+
+def test_bench_rejects_bad_arguments(tmp_path):
+    from energy_stereo import InputError
+
+    with pytest.raises(InputError, match="unknown method"):
+        main(["messages", "--energies", "tsukuba", "--methods", "icm"])
+    with pytest.raises(InputError, match="iterations"):
+        main(["messages", "--energies", "tsukuba", "--iterations", "0"])

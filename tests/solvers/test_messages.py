@@ -191,3 +191,46 @@ def test_trws_gamma_counts_monotonic_chains():
     schedule = sequential_schedule(problem, Graph.of(problem))
     gamma = schedule.gamma.reshape(3, 4)
     assert gamma[1, 1] == 0.5 and gamma[0, 3] == 1.0 and gamma[2, 0] == 1.0 and gamma[0, 0] == 0.5
+
+
+# --- the mrf2008 figures of the Middlebury library (shared/benchmarks.md), slow --------------------
+
+LIBRARY_TRWS = {  # energy <=, bound >= (500 iterations)
+    "tsukuba": (369_279, 369_217),
+    "venus": (3_048_391, 3_047_927),
+    "teddy": (1_345_305, 1_337_067),
+}
+# BP at least as low as the library; the iterations are enough to pass the best of 500
+LIBRARY_BP = {
+    ("tsukuba", "M"): (406_896, 200),
+    ("tsukuba", "S"): (427_036, 100),
+    ("venus", "M"): (3_099_752, 100),
+    ("venus", "S"): (3_358_967, 50),
+    ("teddy", "M"): (1_393_301, 100),
+    ("teddy", "S"): (1_430_088, 50),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(LIBRARY_TRWS))
+def test_trws_reaches_the_library_on_mrf2008(name, data_root):
+    from energy_stereo import mrf2008
+
+    problem = mrf2008(name, data_root)
+    result = solve(problem, "trws", max_iter=500)
+    energy, bound = LIBRARY_TRWS[name]
+    assert result.energy.total <= energy
+    assert bound <= result.lower_bound <= result.energy.total
+    bounds = [h.bound for h in result.history if h.bound is not None]
+    assert len(bounds) == 500
+    assert all(b >= a - 1e-9 * abs(a) for a, b in itertools.pairwise(bounds))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, variant", list(LIBRARY_BP))
+def test_bp_reaches_the_library_on_mrf2008(name, variant, data_root):
+    from energy_stereo import mrf2008
+
+    energy, iterations = LIBRARY_BP[name, variant]
+    result = solve(mrf2008(name, data_root), "bp", variant=variant, max_iter=iterations)
+    assert result.energy.total <= energy
