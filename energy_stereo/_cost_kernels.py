@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numba as nb
+import numpy as np
 
 
 @nb.njit(cache=True, parallel=True)
@@ -55,3 +56,50 @@ def shifted_cost(
                 if has_truncation and cost > truncation:
                     cost = truncation
                 out[y, x, k] = cost
+
+
+@nb.njit(cache=True, parallel=True)
+def census_codes(grey, rh, rw, out):  # pragma: no cover - compiled
+    """``out[y, x]``: bit ``k`` set where the ``k``-th neighbour of the ``(2 rh + 1) x (2 rw + 1)``
+    window (row-major, centre skipped, borders replicated) is darker than the centre."""
+    height, width = grey.shape
+    for y in nb.prange(height):
+        for x in range(width):
+            centre = grey[y, x]
+            code = np.uint64(0)
+            bit = np.uint64(1)
+            for dy in range(-rh, rh + 1):
+                yy = min(max(y + dy, 0), height - 1)
+                for dx in range(-rw, rw + 1):
+                    if dy == 0 and dx == 0:
+                        continue
+                    xx = min(max(x + dx, 0), width - 1)
+                    if grey[yy, xx] < centre:
+                        code |= bit
+                    bit = bit << np.uint64(1)
+            out[y, x] = code
+
+
+@nb.njit(cache=True)
+def _popcount(v):  # pragma: no cover - compiled
+    v = v - ((v >> np.uint64(1)) & np.uint64(0x5555555555555555))
+    v = (v & np.uint64(0x3333333333333333)) + ((v >> np.uint64(2)) & np.uint64(0x3333333333333333))
+    v = (v + (v >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
+    return (v * np.uint64(0x0101010101010101)) >> np.uint64(56)
+
+
+@nb.njit(cache=True, parallel=True)
+def hamming_cost(codes_left, codes_right, disparities, fill, clamp, out):  # pragma: no cover - compiled
+    """``out[y, x, k]`` = Hamming distance of left ``(x, y)`` and right ``(x - d_k, y)`` codes."""
+    height, width = codes_left.shape
+    for y in nb.prange(height):
+        for x in range(width):
+            a = codes_left[y, x]
+            for k in range(disparities.shape[0]):
+                xr = x - disparities[k]
+                if xr < 0 or xr >= width:
+                    if not clamp:
+                        out[y, x, k] = fill
+                        continue
+                    xr = 0 if xr < 0 else width - 1
+                out[y, x, k] = _popcount(a ^ codes_right[y, xr])

@@ -20,21 +20,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._cost_kernels import shifted_cost
+from ._cost_kernels import census_codes, hamming_cost, shifted_cost
 from .errors import InputError
 
 __all__ = [
     "METRICS",
     "aggregate_box",
     "birchfield_tomasi",
+    "census_cost",
+    "census_transform",
     "contrast_weights",
     "cost_volume",
     "disparity_range",
     "gradient_weights",
     "pixel_cost",
+    "zncc_cost",
 ]
 
-METRICS = ("absolute", "squared", "bt", "bt_squared")
+METRICS = ("absolute", "squared", "bt", "bt_squared", "census", "zncc")
 
 
 def _as_image(image: np.ndarray, name: str) -> np.ndarray:
@@ -244,6 +247,125 @@ def birchfield_tomasi(
     return _shift_cost(left, right, disparities, metric, out_of_image, worst, truncation, out_dtype)
 
 
+def _grey(image: np.ndarray) -> np.ndarray:
+    """Float64 grey image: the channel mean of a colour image."""
+    image = np.asarray(image)
+    return (image.mean(axis=2) if image.ndim == 3 else image).astype(np.float64)
+
+
+def _patch(patch: int | tuple[int, int], name: str) -> tuple[int, int]:
+    size = (patch, patch) if np.isscalar(patch) else tuple(patch)
+    if len(size) != 2 or any(int(s) != s or s < 1 or s % 2 == 0 for s in size):
+        raise InputError(f"{name} must be an odd size >= 1 or a pair of them, got {patch!r}")
+    return int(size[0]), int(size[1])
+
+
+def census_transform(image: np.ndarray, patch: int | tuple[int, int] = (7, 9)) -> np.ndarray:
+    """The census transform (Zabih and Woodfill, ECCV 1994): per pixel, one bit per neighbour of
+    the ``(h, w)`` patch, set where the neighbour is darker than the centre (uint64 codes).
+
+    Colour images are compared on their channel mean; borders are replicated. ``h * w - 1``
+    must not exceed 64.
+    """
+    h, w = _patch(patch, "census patch")
+    if h * w - 1 > 64:
+        raise InputError(f"a census patch has at most 64 neighbours, got {h}x{w}")
+    grey = _grey(_as_image(image, "image"))
+    codes = np.empty(grey.shape, dtype=np.uint64)
+    census_codes(grey, h // 2, w // 2, codes)
+    return codes
+
+
+def census_cost(
+    left: np.ndarray,
+    right: np.ndarray,
+    disparities: np.ndarray,
+    *,
+    patch: int | tuple[int, int] = (7, 9),
+    out_of_image: str | float = "worst",
+) -> np.ndarray:
+    """Hamming distance of the census codes of left ``(x, y)`` and right ``(x - d, y)`` (int32).
+
+    A robust cost: invariant to any monotonic change of brightness, and to outliers within the
+    patch up to the bits they flip. ``"worst"`` is the number of bits.
+
+    References
+    ----------
+    R. Zabih and J. Woodfill, "Non-parametric local transforms for computing visual
+    correspondence", ECCV 1994. H. Hirschmüller and D. Scharstein, "Evaluation of stereo
+    matching costs on images with radiometric differences", IEEE TPAMI 31(9), 2009.
+    """
+    left, right = _check_pair(left, right)
+    h, w = _patch(patch, "census patch")
+    bits = h * w - 1
+    fill, clamp = _fill(out_of_image, bits)
+    volume = np.empty((*left.shape[:2], len(disparities)), dtype=np.int32)
+    hamming_cost(
+        census_transform(left, (h, w)),
+        census_transform(right, (h, w)),
+        np.ascontiguousarray(disparities, dtype=np.int64),
+        round(fill),
+        clamp,
+        volume,
+    )
+    return volume
+
+
+def _fill(out_of_image: str | float, worst: float) -> tuple[float, bool]:
+    if isinstance(out_of_image, str):
+        if out_of_image not in ("worst", "clamp"):
+            raise InputError(f"out_of_image must be 'worst', 'clamp' or a number, got {out_of_image!r}")
+        return worst, out_of_image == "clamp"
+    if not np.isfinite(out_of_image) or out_of_image < 0:
+        raise InputError(f"out_of_image cost must be a finite number >= 0, got {out_of_image}")
+    return float(out_of_image), False
+
+
+def zncc_cost(
+    left: np.ndarray,
+    right: np.ndarray,
+    disparities: np.ndarray,
+    *,
+    patch: int | tuple[int, int] = 5,
+    out_of_image: str | float = "worst",
+) -> np.ndarray:
+    """``1 - ZNCC`` of the ``(h, w)`` patches around left ``(x, y)`` and right ``(x - d, y)``.
+
+    Zero-mean normalised cross-correlation on the grey images, from box sums (O(1) per pixel
+    and disparity, any patch size); float32 in ``[0, 2]``, 0 for patches equal up to gain and
+    offset. A flat patch (no variance) correlates with nothing: cost 1. ``"worst"`` is 2.
+    """
+    import cv2
+
+    left, right = _check_pair(left, right)
+    h, w = _patch(patch, "zncc patch")
+    fill, clamp = _fill(out_of_image, 2.0)
+    a, b = _grey(left), _grey(right)
+    height, width = a.shape
+
+    def box(img: np.ndarray) -> np.ndarray:
+        return cv2.boxFilter(img, cv2.CV_64F, (w, h), normalize=True, borderType=cv2.BORDER_REFLECT)
+
+    mean_a, mean_b = box(a), box(b)
+    var_a = np.maximum(box(a * a) - mean_a**2, 0.0)
+    var_b = np.maximum(box(b * b) - mean_b**2, 0.0)
+    volume = np.empty((height, width, len(disparities)), dtype=np.float32)
+    cols = np.arange(width)
+    for k, d in enumerate(np.asarray(disparities, dtype=np.int64)):
+        src = np.clip(cols - d, 0, width - 1)
+        shifted = b[:, src]
+        cross = box(a * shifted) - mean_a * mean_b[:, src]
+        denom = np.sqrt(var_a * var_b[:, src])
+        flat = denom < 1e-6 * max(1.0, float(np.max(var_a, initial=0.0)))
+        zncc = np.where(flat, 0.0, cross / np.where(flat, 1.0, denom))
+        cost = 1.0 - np.clip(zncc, -1.0, 1.0)
+        if not clamp:
+            outside = (cols - d < 0) | (cols - d >= width)
+            cost[:, outside] = fill
+        volume[..., k] = cost
+    return volume
+
+
 def aggregate_box(volume: np.ndarray, size: int, *, mode: str = "sum") -> np.ndarray:
     """Sum (or mean) of the costs over a ``size x size`` window around each pixel.
 
@@ -306,6 +428,7 @@ def cost_volume(
     window: int = 1,
     aggregation: str = "sum",
     dtype: np.dtype | None = None,
+    patch: int | tuple[int, int] | None = None,
 ) -> np.ndarray:
     """Build the disparity-space image ``C(y, x, l)`` for disparities ``dmin + l``.
 
@@ -315,8 +438,9 @@ def cost_volume(
         Rectified pair, ``(H, W)`` grey or ``(H, W, C)`` colour, integer or float.
     dmin, dmax, n_labels : int
         The disparity range: ``dmin .. dmax`` or ``n_labels`` labels from ``dmin``.
-    metric : {"absolute", "squared", "bt", "bt_squared"}
-        Pixel dissimilarity: absolute or squared difference, or Birchfield–Tomasi.
+    metric : {"absolute", "squared", "bt", "bt_squared", "census", "zncc"}
+        Pixel dissimilarity: absolute or squared difference, Birchfield–Tomasi, or the patch
+        costs census (Hamming distance of census codes) and ``1 - ZNCC``.
     truncation : float, optional
         Cap applied to each pixel cost before aggregation.
     out_of_image : {"worst", "clamp"} or float
@@ -328,6 +452,8 @@ def cost_volume(
         Window sum (exact for integers) or mean.
     dtype : dtype, optional
         Output type of the pixel costs; default int32 for integer images.
+    patch : int or (int, int), optional
+        Patch of census (default 7x9) or ZNCC (default 5x5).
 
     Returns
     -------
@@ -362,8 +488,16 @@ def cost_volume(
             out_of_image=out_of_image,
             dtype=dtype,
         )
+    elif metric in ("census", "zncc"):
+        if truncation is not None or dtype is not None:
+            raise InputError(f"{metric} costs take no truncation or dtype")
+        fn = census_cost if metric == "census" else zncc_cost
+        extra = {} if patch is None else {"patch": patch}
+        volume = fn(left, right, disparities, out_of_image=out_of_image, **extra)
     else:
         raise InputError(f"unknown matching cost {metric!r}; valid: {', '.join(METRICS)}")
+    if patch is not None and metric not in ("census", "zncc"):
+        raise InputError(f"patch applies to census and zncc costs, not {metric!r}")
     return aggregate_box(volume, window, mode=aggregation) if window != 1 else volume
 
 

@@ -8,7 +8,7 @@ from .costs import contrast_weights, cost_volume, disparity_range, gradient_weig
 from .energy import SMOOTHNESS_KINDS, Problem, Smoothness
 from .errors import InputError
 
-__all__ = ["make_smoothness", "stereo_problem"]
+__all__ = ["compute_disparity", "make_smoothness", "sgm_penalties", "stereo_problem"]
 
 
 def make_smoothness(kind: str, truncation: float | None = None) -> Smoothness:
@@ -97,3 +97,67 @@ def stereo_problem(
             "window": window,
         },
     )
+
+
+def sgm_penalties(n_labels: int, p1: float, p2: float) -> Smoothness:
+    """The SGM pairwise term as a table: 0, ``p1`` for a step of one label, ``p2`` beyond."""
+    if not 0 <= p1 <= p2:
+        raise InputError(f"SGM penalties need 0 <= P1 <= P2, got P1={p1}, P2={p2}")
+    distance = np.abs(np.subtract.outer(np.arange(n_labels), np.arange(n_labels)))
+    return Smoothness.from_table(np.where(distance == 0, 0, np.where(distance == 1, p1, p2)))
+
+
+def compute_disparity(
+    left: np.ndarray,
+    right: np.ndarray,
+    *,
+    max_disparity: int,
+    min_disparity: int = 0,
+    paths: int = 8,
+    p1: float = 10.0,
+    p2: float = 120.0,
+    p2_edge: float = 0.5,
+    lr_tolerance: float = 1.0,
+    speckle_size: int = 100,
+    median: int = 3,
+    fill: bool = True,
+    refine: bool = False,
+) -> np.ndarray:
+    """The library's default stereo pipeline: a float disparity map in pixels (inf = invalid).
+
+    Census costs (7x9 patch), semi-global matching over ``paths`` paths with penalties ``p1``
+    (one-label steps) and ``p2`` (larger jumps; scaled by ``p2_edge`` across strong image edges,
+    Hirschmüller's intensity-adapted P2), with ``refine`` a sub-pixel parabola fit (it costs
+    accuracy at 1 px against integer ground truth), a left-right check against the right view
+    read off the same aggregated volume, speckle removal, a median filter and, with
+    ``fill``, occlusions filled from the background side (otherwise left as inf).
+    """
+    from solvers.sgm import aggregate
+
+    from .postprocess import (
+        fill_invalid,
+        left_right_check,
+        median_filter,
+        remove_speckles,
+        right_disparity,
+        subpixel,
+    )
+
+    if max_disparity <= min_disparity:
+        raise InputError(f"max_disparity ({max_disparity}) must exceed min_disparity ({min_disparity})")
+    volume = cost_volume(left, right, dmin=min_disparity, dmax=max_disparity, metric="census")
+    grey = np.asarray(left, dtype=np.float64)
+    weights = gradient_weights(grey, threshold=10, penalty=1) if p2_edge == 1 else None
+    if weights is None:
+        # edge weight 1 in flat regions, p2_edge across an intensity step of more than 10 grey levels
+        weights = [np.where(w > 1, 1.0, p2_edge) for w in gradient_weights(grey, threshold=10, penalty=2)]
+    problem = Problem(volume, sgm_penalties(volume.shape[2], p1, p2), 1, weights=weights)
+    total = aggregate(problem, paths)
+    labels = np.argmin(total, axis=-1)
+    disparity = (
+        subpixel(total, labels, dmin=min_disparity) if refine else (labels + min_disparity).astype(float)
+    )
+    checked = left_right_check(disparity, right_disparity(total, min_disparity), lr_tolerance)
+    cleaned = remove_speckles(checked, speckle_size, 1.0)
+    smoothed = median_filter(cleaned, median)
+    return fill_invalid(smoothed) if fill else smoothed

@@ -11,7 +11,7 @@ Each solver family lives in its own module and registers its methods by name:
 
 from __future__ import annotations
 
-from . import bp, dp, graphcut, icm, trws, wta  # noqa: F401  (registration)
+from . import bp, dp, graphcut, icm, sgm, trws, wta  # noqa: F401  (registration)
 from ._base import (
     STATUSES,
     HistoryPoint,

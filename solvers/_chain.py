@@ -41,9 +41,21 @@ def window_reach(problem, widest: int = 3) -> int:
     ``V(d) < truncation`` when ``R <= widest`` (else -1): then
     :func:`min_convolve_window` computes the min-convolution from ``2R + 1`` shifted copies."""
     smooth = problem.smoothness
+    row = np.asarray(problem.V[0], dtype=np.float64)
+    if smooth.kind == "table":
+        # a table qualifies when it is V(|i - j|) with V(0) = 0 and flat at its maximum beyond
+        n = problem.n_labels
+        distance = np.abs(np.subtract.outer(np.arange(n), np.arange(n)))
+        if row[0] != 0 or np.any(row < 0) or not np.array_equal(problem.V, row[distance]):
+            return -1
+        cap = float(row.max())
+        below = np.flatnonzero(row < cap)
+        reach = int(below.max()) if below.size else 0
+        if np.any(row[reach + 1 :] != cap):
+            return -1
+        return reach if reach <= widest else -1
     if smooth.kind not in ("potts", "truncated_linear", "truncated_quadratic"):
         return -1
-    row = np.asarray(problem.V[0], dtype=np.float64)
     cap = 1.0 if smooth.kind == "potts" else float(smooth.truncation)
     below = np.flatnonzero(row < cap)
     reach = int(below.max()) if below.size else 0

@@ -86,7 +86,11 @@ class Graph:
             table_t=np.ascontiguousarray(table.T),
             n_edges=problem.n_edges,
             reach=window_reach(problem),
-            cap=1.0 if problem.smoothness.kind == "potts" else float(trunc),
+            cap=float(table.max())
+            if problem.smoothness.kind == "table"
+            else 1.0
+            if problem.smoothness.kind == "potts"
+            else float(trunc),
         )
 
 

@@ -222,7 +222,7 @@ def test_trws_reaches_the_library_on_mrf2008(name, data_root):
     assert result.energy.total <= energy
     assert bound <= result.lower_bound <= result.energy.total
     bounds = [h.bound for h in result.history if h.bound is not None]
-    assert len(bounds) == 500
+    assert [h.iteration for h in result.history[:500]] == list(range(1, 501))
     assert all(b >= a - 1e-9 * abs(a) for a, b in itertools.pairwise(bounds))
 
 

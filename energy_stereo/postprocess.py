@@ -1,0 +1,158 @@
+"""Post-processing of disparity maps (any solver's output): sub-pixel refinement, left-right
+consistency, speckle removal, median filtering and occlusion filling.
+
+Disparities are float pixels; an invalid pixel is ``inf`` (or NaN on input). Every function
+returns a new array and leaves its inputs alone.
+
+References
+----------
+H. Hirschmüller, "Stereo Processing by Semiglobal Matching and Mutual Information", IEEE TPAMI
+30(2), 2008 (sub-pixel fit, left-right check, speckle filter, background filling).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = [
+    "fill_invalid",
+    "left_right_check",
+    "median_filter",
+    "remove_speckles",
+    "right_disparity",
+    "subpixel",
+]
+
+
+def _disparity(disparity: np.ndarray, name: str = "disparity") -> np.ndarray:
+    disparity = np.asarray(disparity, dtype=np.float64)
+    if disparity.ndim != 2:
+        raise InputError(f"{name} must be a 2-D map, got shape {disparity.shape}")
+    return disparity
+
+
+def _volume(volume: np.ndarray) -> np.ndarray:
+    volume = np.asarray(volume)
+    if volume.ndim != 3:
+        raise InputError(f"the cost volume must have shape (H, W, L), got {volume.shape}")
+    return volume
+
+
+def subpixel(volume: np.ndarray, labels: np.ndarray, dmin: float = 0.0) -> np.ndarray:
+    """Disparity ``dmin + l + delta`` from a parabola through the costs at ``l - 1, l, l + 1``.
+
+    ``delta = (C(l-1) - C(l+1)) / (2 (C(l-1) - 2 C(l) + C(l+1)))``, clipped to ``[-0.5, 0.5]``;
+    0 at the first and last label and where the curve is not convex.
+    """
+    volume = _volume(volume).astype(np.float64)
+    labels = np.asarray(labels)
+    if labels.shape != volume.shape[:2]:
+        raise InputError(f"labels {labels.shape} do not match the volume {volume.shape[:2]}")
+    n = volume.shape[2]
+    inner = np.clip(labels, 1, max(n - 2, 1))
+    c0 = np.take_along_axis(volume, (inner - 1)[..., None], axis=2)[..., 0]
+    c1 = np.take_along_axis(volume, inner[..., None], axis=2)[..., 0]
+    c2 = np.take_along_axis(volume, np.minimum(inner + 1, n - 1)[..., None], axis=2)[..., 0]
+    curvature = c0 - 2 * c1 + c2
+    ok = (labels == inner) & (curvature > 0) & (n >= 3)
+    delta = np.where(ok, (c0 - c2) / np.where(ok, 2 * curvature, 1.0), 0.0)
+    return dmin + labels + np.clip(delta, -0.5, 0.5)
+
+
+def right_disparity(volume: np.ndarray, dmin: int = 0) -> np.ndarray:
+    """The right view's disparity read off the left view's volume: ``argmin_d C(y, x + d, d)``
+    for right pixel ``x`` (Hirschmüller's fast left-right check); inf where no label fits."""
+    volume = _volume(volume)
+    height, width, n = volume.shape
+    best = np.full((height, width), np.inf)
+    arg = np.full((height, width), np.inf)
+    for k in range(n):
+        d = dmin + k
+        lo, hi = max(0, -d), min(width, width - d)
+        if lo >= hi:
+            continue
+        cost = volume[:, lo + d : hi + d, k].astype(np.float64)
+        better = cost < best[:, lo:hi]
+        best[:, lo:hi] = np.where(better, cost, best[:, lo:hi])
+        arg[:, lo:hi] = np.where(better, d, arg[:, lo:hi])
+    return arg
+
+
+def left_right_check(left: np.ndarray, right: np.ndarray, tolerance: float = 1.0) -> np.ndarray:
+    """``left`` with ``inf`` where the right view disagrees by more than ``tolerance`` pixels
+    (``|d_L(x) - d_R(x - d_L(x))| > tolerance``): occlusions and mismatches."""
+    left, right = _disparity(left, "left disparity"), _disparity(right, "right disparity")
+    if left.shape != right.shape:
+        raise InputError(f"left {left.shape} and right {right.shape} disparities differ in shape")
+    height, width = left.shape
+    out = left.copy()
+    valid = np.isfinite(left)
+    xs = np.arange(width)[None, :] - np.where(valid, np.rint(left), 0).astype(np.int64)
+    inside = valid & (xs >= 0) & (xs < width)
+    rows = np.broadcast_to(np.arange(height)[:, None], left.shape)
+    other = np.full(left.shape, np.inf)
+    other[inside] = right[rows[inside], xs[inside]]
+    bad = ~inside | ~(np.abs(left - other) <= tolerance)
+    out[bad] = np.inf
+    return out
+
+
+def remove_speckles(disparity: np.ndarray, max_size: int = 100, max_difference: float = 1.0) -> np.ndarray:
+    """Mark as invalid the connected regions (neighbours differing by at most
+    ``max_difference``) of fewer than ``max_size`` pixels (OpenCV's ``filterSpeckles`` on
+    disparities in 1/16 pixel)."""
+    import cv2
+
+    disparity = _disparity(disparity)
+    valid = np.isfinite(disparity)
+    if not valid.any():
+        return disparity.copy()
+    scaled = np.where(valid, np.rint(disparity * 16), -16)
+    if scaled.max() > np.iinfo(np.int16).max - 1:
+        raise InputError("disparities above 2047 px are out of range for speckle removal")
+    work = scaled.astype(np.int16)
+    cv2.filterSpeckles(work, -16, int(max_size), round(max_difference * 16))
+    out = disparity.copy()
+    out[(work == -16) & valid] = np.inf
+    return out
+
+
+def median_filter(disparity: np.ndarray, size: int = 3) -> np.ndarray:
+    """Median filter of the valid disparities (``size`` 3 or 5); invalid pixels stay invalid
+    and are filled from their row (:func:`fill_invalid`) only while filtering."""
+    import cv2
+
+    disparity = _disparity(disparity)
+    if size not in (1, 3, 5):
+        raise InputError(f"median size must be 1, 3 or 5, got {size}")
+    valid = np.isfinite(disparity)
+    if size == 1 or not valid.any():
+        return disparity.copy()
+    work = fill_invalid(disparity)
+    work = np.where(np.isfinite(work), work, 0).astype(np.float32)
+    med = cv2.medianBlur(work, size).astype(np.float64)
+    return np.where(valid, med, np.inf)
+
+
+def fill_invalid(disparity: np.ndarray) -> np.ndarray:
+    """Fill each run of invalid pixels along its row with the lower (background) of the two
+    valid disparities beside it; rows with no valid pixel stay invalid."""
+    disparity = _disparity(disparity)
+    out = disparity.copy()
+    height, width = disparity.shape
+    valid = np.isfinite(disparity)
+    cols = np.arange(width)
+    for y in range(height):
+        if valid[y].all() or not valid[y].any():
+            continue
+        idx = np.where(valid[y], cols, -1)
+        left_idx = np.maximum.accumulate(idx)
+        ridx = np.where(valid[y], cols, width)
+        right_idx = np.minimum.accumulate(ridx[::-1])[::-1]
+        left_val = np.where(left_idx >= 0, disparity[y, np.maximum(left_idx, 0)], np.inf)
+        right_val = np.where(right_idx < width, disparity[y, np.minimum(right_idx, width - 1)], np.inf)
+        holes = ~valid[y]
+        out[y, holes] = np.minimum(left_val, right_val)[holes]
+    return out
