@@ -348,33 +348,14 @@ def _pass_kernel(  # pragma: no cover - compiled
                 for l in range(n_labels):
                     belief[l] = unary[i, l]
                 if decode:
-                    for l in range(n_labels):
-                        conditional[l] = unary[i, l]
+                    _decode_node(
+                        i, unary, indptr, other, edge, cost, first, rank, msgs, table, labels, conditional
+                    )
                 for k in range(indptr[i], indptr[i + 1]):
                     slot_in = (1 if first[k] else 0) if two else 0
                     e = edge[k]
                     for l in range(n_labels):
                         belief[l] += msgs[e, slot_in, l]
-                    if decode:
-                        j = other[k]
-                        if rank[j] < rank[i]:
-                            lj = labels[j]
-                            c = cost[k]
-                            if first[k]:
-                                for l in range(n_labels):
-                                    conditional[l] += c * table[l, lj]
-                            else:
-                                for l in range(n_labels):
-                                    conditional[l] += c * table[lj, l]
-                        else:
-                            for l in range(n_labels):
-                                conditional[l] += msgs[e, slot_in, l]
-                if decode:
-                    best = 0
-                    for l in range(1, n_labels):
-                        if conditional[l] < conditional[best]:
-                            best = l
-                    labels[i] = best
                 if bound:
                     lowest = belief[0]
                     for l in range(1, n_labels):
@@ -453,35 +434,45 @@ def _decode_kernel(
     unary, indptr, other, edge, cost, first, rank, order, task_ptr, level_ptr, msgs, table, labels
 ):  # pragma: no cover - compiled
     n_labels = unary.shape[1]
-    two = msgs.shape[1] == 2
     for level in range(level_ptr.shape[0] - 1):
         for t in nb.prange(level_ptr[level], level_ptr[level + 1]):
-            belief = np.empty(n_labels)
+            scratch = np.empty(n_labels)
             for pos in range(task_ptr[t], task_ptr[t + 1]):
-                i = order[pos]
+                _decode_node(
+                    order[pos], unary, indptr, other, edge, cost, first, rank, msgs, table, labels, scratch
+                )
+
+
+@nb.njit(cache=True)
+def _decode_node(
+    i, unary, indptr, other, edge, cost, first, rank, msgs, table, labels, scratch
+):  # pragma: no cover
+    """``labels[i] = argmin D_i + sum_{j before i} c V(x_j, .) + sum_{j after i} m_{j->i}``."""
+    n_labels = unary.shape[1]
+    two = msgs.shape[1] == 2
+    for l in range(n_labels):
+        scratch[l] = unary[i, l]
+    for k in range(indptr[i], indptr[i + 1]):
+        j = other[k]
+        if rank[j] < rank[i]:
+            lj = labels[j]
+            c = cost[k]
+            if first[k]:
                 for l in range(n_labels):
-                    belief[l] = unary[i, l]
-                for k in range(indptr[i], indptr[i + 1]):
-                    j = other[k]
-                    if rank[j] < rank[i]:
-                        lj = labels[j]
-                        c = cost[k]
-                        if first[k]:
-                            for l in range(n_labels):
-                                belief[l] += c * table[l, lj]
-                        else:
-                            for l in range(n_labels):
-                                belief[l] += c * table[lj, l]
-                    else:
-                        slot_in = (1 if first[k] else 0) if two else 0
-                        e = edge[k]
-                        for l in range(n_labels):
-                            belief[l] += msgs[e, slot_in, l]
-                best = 0
-                for l in range(1, n_labels):
-                    if belief[l] < belief[best]:
-                        best = l
-                labels[i] = best
+                    scratch[l] += c * table[l, lj]
+            else:
+                for l in range(n_labels):
+                    scratch[l] += c * table[lj, l]
+        else:
+            slot_in = (1 if first[k] else 0) if two else 0
+            e = edge[k]
+            for l in range(n_labels):
+                scratch[l] += msgs[e, slot_in, l]
+    best = 0
+    for l in range(1, n_labels):
+        if scratch[l] < scratch[best]:
+            best = l
+    labels[i] = best
 
 
 def decode_beliefs(graph: Graph, msgs: np.ndarray) -> np.ndarray:

@@ -97,7 +97,7 @@ def _path(cost, dy, dx, step, kind, trunc, table, reach, cap, lr, total):  # pra
     n_chunks = 16
     if dy == 0:
         for y in nb.prange(height):
-            _run_line(cost, lr, total, step, y, 0, dx, width, kind, trunc, table, reach, cap)
+            _run_line(cost, lr, total, step, y, dx, width, kind, trunc, table, reach, cap)
         return
     y_order = range(height) if dy > 0 else range(height - 1, -1, -1)
     for y in y_order:
@@ -119,9 +119,7 @@ def _path(cost, dy, dx, step, kind, trunc, table, reach, cap, lr, total):  # pra
 
 
 @nb.njit(cache=True)
-def _run_line(
-    cost, lr, total, step, y, _unused, dx, width, kind, trunc, table, reach, cap
-):  # pragma: no cover
+def _run_line(cost, lr, total, step, y, dx, width, kind, trunc, table, reach, cap):  # pragma: no cover
     n = cost.shape[2]
     out = np.empty(n, dtype=cost.dtype)
     v = np.empty(n, dtype=np.int64)
