@@ -59,25 +59,25 @@ def shifted_cost(
 
 
 @nb.njit(cache=True, parallel=True)
-def census_codes(grey, rh, rw, out):  # pragma: no cover - compiled
+def census_codes(padded, rh, rw, out):  # pragma: no cover - compiled
     """``out[y, x]``: bit ``k`` set where the ``k``-th neighbour of the ``(2 rh + 1) x (2 rw + 1)``
-    window (row-major, centre skipped, borders replicated) is darker than the centre."""
-    height, width = grey.shape
+    window (row-major, centre skipped) is darker than the centre. ``padded`` is the grey image
+    with ``rh`` rows and ``rw`` columns of border on each side (replicated by the caller), so
+    the loop over a row's pixels has no branch and vectorises."""
+    height, width = out.shape
     for y in nb.prange(height):
-        for x in range(width):
-            centre = grey[y, x]
-            code = np.uint64(0)
-            bit = np.uint64(1)
-            for dy in range(-rh, rh + 1):
-                yy = min(max(y + dy, 0), height - 1)
-                for dx in range(-rw, rw + 1):
-                    if dy == 0 and dx == 0:
-                        continue
-                    xx = min(max(x + dx, 0), width - 1)
-                    if grey[yy, xx] < centre:
-                        code |= bit
-                    bit = bit << np.uint64(1)
-            out[y, x] = code
+        code = np.zeros(width, dtype=np.uint64)
+        centre = padded[y + rh, rw : rw + width]
+        bit = 0
+        for dy in range(-rh, rh + 1):
+            for dx in range(-rw, rw + 1):
+                if dy == 0 and dx == 0:
+                    continue
+                other = padded[y + rh + dy, rw + dx : rw + dx + width]
+                for x in range(width):
+                    code[x] |= np.uint64(other[x] < centre[x]) << np.uint64(bit)
+                bit += 1
+        out[y] = code
 
 
 @nb.njit(cache=True)
@@ -103,3 +103,62 @@ def hamming_cost(codes_left, codes_right, disparities, fill, clamp, out):  # pra
                         continue
                     xr = 0 if xr < 0 else width - 1
                 out[y, x, k] = _popcount(a ^ codes_right[y, xr])
+
+
+@nb.njit(cache=True, parallel=True)
+def support_weight_aggregate(volume, lab_left, lab_right, disparities, radius, gamma_c, gamma_p, out):
+    # pragma: no cover - compiled
+    """Yoon–Kweon aggregation: ``out[p, d] = sum_q w(p, q) w(pd, qd) C(q, d) / sum_q w w``.
+
+    ``w(p, q) = exp(-(dc(p, q) / gamma_c + dg(p, q) / gamma_p))`` with ``dc`` the CIELab
+    distance and ``dg`` the Euclidean pixel distance; ``pd = p - (d, 0)`` in the right image.
+    Where the right window leaves the image only the left weight is used (``lab_right`` None
+    is given as an empty array for the one-sided variant).
+    """
+    height, width, n = volume.shape
+    channels = lab_left.shape[2]
+    symmetric = lab_right.shape[0] > 0
+    size = 2 * radius + 1
+    for y in nb.prange(height):
+        wl = np.empty((size, size))
+        for x in range(width):
+            for dy in range(-radius, radius + 1):
+                yy = y + dy
+                for dx in range(-radius, radius + 1):
+                    xx = x + dx
+                    if yy < 0 or yy >= height or xx < 0 or xx >= width:
+                        wl[dy + radius, dx + radius] = 0.0
+                        continue
+                    dc = 0.0
+                    for c in range(channels):
+                        t = lab_left[yy, xx, c] - lab_left[y, x, c]
+                        dc += t * t
+                    wl[dy + radius, dx + radius] = np.exp(
+                        -(np.sqrt(dc) / gamma_c + np.sqrt(dy * dy + dx * dx) / gamma_p)
+                    )
+            for k in range(n):
+                xr = x - disparities[k]
+                two_sided = symmetric and xr >= 0 and xr < width
+                num = 0.0
+                den = 0.0
+                for dy in range(-radius, radius + 1):
+                    yy = y + dy
+                    if yy < 0 or yy >= height:
+                        continue
+                    for dx in range(-radius, radius + 1):
+                        xx = x + dx
+                        if xx < 0 or xx >= width:
+                            continue
+                        w = wl[dy + radius, dx + radius]
+                        if two_sided:
+                            xq = xr + dx
+                            if xq < 0 or xq >= width:
+                                continue
+                            dc = 0.0
+                            for c in range(channels):
+                                t = lab_right[yy, xq, c] - lab_right[y, xr, c]
+                                dc += t * t
+                            w *= np.exp(-(np.sqrt(dc) / gamma_c + np.sqrt(dy * dy + dx * dx) / gamma_p))
+                        num += w * volume[yy, xx, k]
+                        den += w
+                out[y, x, k] = num / den

@@ -24,10 +24,11 @@ from typing import Any
 
 import numpy as np
 
+from .bench_stereo import STEREO_METHODS, StereoRow, bench_stereo, format_stereo_rows
 from .energy import Problem, evaluate
 from .errors import InputError
 
-__all__ = ["BenchRow", "MessageRow", "bench_graphcut", "bench_messages", "main"]
+__all__ = ["BenchRow", "MessageRow", "StereoRow", "bench_graphcut", "bench_messages", "bench_stereo", "main"]
 
 
 @dataclass
@@ -471,12 +472,23 @@ def format_rows(rows: Sequence[BenchRow]) -> str:
 BENCHMARKS: dict[str, Callable[..., list[Any]]] = {
     "graphcut": bench_graphcut,
     "messages": bench_messages,
+    "stereo": bench_stereo,
 }
 FORMATS: dict[str, Callable[[Sequence[Any]], str]] = {
     "graphcut": format_rows,
     "messages": format_message_rows,
+    "stereo": format_stereo_rows,
 }
-DEFAULT_METHODS = {"graphcut": ["expansion", "swap"], "messages": list(MESSAGE_RUNS)}
+DEFAULT_METHODS = {
+    "graphcut": ["expansion", "swap"],
+    "messages": list(MESSAGE_RUNS),
+    "stereo": list(STEREO_METHODS),
+}
+DEFAULT_SCENES = {
+    "graphcut": ["tsukuba", "venus", "teddy"],
+    "messages": ["tsukuba", "venus", "teddy"],
+    "stereo": ["tsukuba", "venus", "teddy", "cones"],
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -484,20 +496,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("suite", choices=sorted(BENCHMARKS), help="which benchmark")
     parser.add_argument(
         "--energies",
+        "--scenes",
+        dest="names",
         nargs="+",
-        default=["tsukuba", "venus", "teddy"],
-        help="mrf2008 energies (default all three)",
+        help="mrf2008 energies (default all three); stereo: Middlebury v2 sets (default all four)",
     )
     parser.add_argument(
         "--methods",
         nargs="+",
-        help="graphcut: expansion swap (default both); messages: trws bp-m bp-s (default all)",
+        help="graphcut: expansion swap (default both); messages: trws bp-m bp-s (default all); "
+        "stereo: bm sgbm sgbm-hh libsgm sgm pipeline (default all)",
     )
     parser.add_argument(
         "--iterations", type=int, default=500, help="messages: iterations per run (default 500)"
     )
     parser.add_argument("--no-peers", action="store_true", help="run only energy-stereo")
-    parser.add_argument("--repeat", type=int, default=1, help="interleaved repeats; median times")
+    parser.add_argument("--repeat", type=int, help="interleaved repeats; median times (default 1, stereo 3)")
+    parser.add_argument("--no-scaling", action="store_true", help="stereo: skip teddy at half size")
     parser.add_argument("--json", help="write the records to this JSON file")
     args = parser.parse_args(argv)
     if args.json and not Path(args.json).parent.is_dir():
@@ -508,11 +523,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if tty:
             print("\r" + msg[:100].ljust(100), end="", file=sys.stderr, flush=True)
 
-    options: dict[str, Any] = {"peers": not args.no_peers, "repeat": args.repeat, "progress": progress}
+    repeat = args.repeat if args.repeat is not None else 3 if args.suite == "stereo" else 1
+    options: dict[str, Any] = {"peers": not args.no_peers, "repeat": repeat, "progress": progress}
     if args.suite == "messages":
         options["iterations"] = args.iterations
+    if args.suite == "stereo":
+        options["scaling"] = not args.no_scaling
     methods = args.methods or DEFAULT_METHODS[args.suite]
-    rows = BENCHMARKS[args.suite](args.energies, methods=methods, **options)
+    rows = BENCHMARKS[args.suite](args.names or DEFAULT_SCENES[args.suite], methods=methods, **options)
     if tty:
         print("\r" + " " * 100 + "\r", end="", file=sys.stderr)
     print(FORMATS[args.suite](rows))

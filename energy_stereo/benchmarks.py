@@ -162,3 +162,9 @@ def mrf2008_reference(name: str, solver: str, root: Path | str | None = None) ->
     if np.any(stored % s.scale):
         raise InputError(f"{path}: values are not multiples of the scale {s.scale}")
     return stored // s.scale
+
+
+#: Published bad-pixel rates (> 1 px, non-occluded, %) of semi-global matching on the Middlebury
+#: v2 table: H. Hirschmüller, "Stereo Processing by Semiglobal Matching and Mutual Information",
+#: IEEE TPAMI 30(2), 2008 (the "SGM" entry of the evaluation).
+SGM_PUBLISHED = {"tsukuba": 3.26, "venus": 1.00, "teddy": 6.02, "cones": 3.06}

@@ -20,15 +20,10 @@ from . import __version__
 from .errors import EnergyStereoError, InputError
 
 PROG = "energy-stereo"
+_SOLVE_DEFAULTS: dict[str, Any] = {}
 
 
 # --- helpers --------------------------------------------------------------------------------
-def _default_method() -> str:
-    from solvers import available
-
-    return "expansion" if "expansion" in available() else "icm"
-
-
 def _parse_options(pairs: Sequence[str]) -> dict[str, Any]:
     options: dict[str, Any] = {}
     for pair in pairs:
@@ -154,6 +149,68 @@ def _stereo_problem(args: argparse.Namespace, left: np.ndarray, right: np.ndarra
     )
 
 
+#: Options of ``solve`` that shape the energy; the default pipeline builds its own.
+_ENERGY_OPTIONS = ("cost", "truncation", "window", "smoothness", "vmax", "lam", "neighborhood",
+                   "gradient_threshold", "gradient_penalty", "max_iter", "time_limit", "option")  # fmt: skip
+
+
+def _solve_pipeline(args: argparse.Namespace, out: Path, vis: Path) -> int:
+    """``solve`` without ``--method``: the default stereo pipeline (:func:`compute_disparity`)."""
+    import time
+
+    from . import __version__
+    from .io import atomic_write_bytes, read_image, write_disparity, write_image
+    from .stereo import compute_disparity
+    from .visualize import colorize_disparity
+
+    given = [name for name in _ENERGY_OPTIONS if getattr(args, name) != _SOLVE_DEFAULTS[name]]
+    if given:
+        flags = ", ".join("--" + ("lambda" if n == "lam" else n.replace("_", "-")) for n in given)
+        raise InputError(
+            f"{flags} shape an energy: pick its solver with --method (the default pipeline has none)"
+        )
+    if args.max_disparity is None and args.labels is None:
+        raise InputError("give the disparity range: --max-disparity N or --labels N")
+    if args.max_disparity is not None and args.labels is not None:
+        raise InputError("give only one of --max-disparity and --labels")
+    from .costs import disparity_range
+
+    dmax = int(disparity_range(args.min_disparity, args.max_disparity, args.labels)[-1])
+    left, right = read_image(args.left), read_image(args.right)
+    options = {"paths": args.paths, "fill": not args.no_fill}
+    start = time.perf_counter()
+    disparity = compute_disparity(
+        left, right, max_disparity=dmax, min_disparity=args.min_disparity, **options
+    )
+    seconds = time.perf_counter() - start
+    picture = colorize_disparity(disparity, args.min_disparity, dmax)
+    invalid = float(np.mean(~np.isfinite(disparity)))
+    write_disparity(out, disparity)
+    write_image(vis, picture)
+    if args.json:
+        record = {
+            "method": "pipeline",
+            "min_disparity": args.min_disparity,
+            "max_disparity": dmax,
+            "options": options,
+            "seconds": seconds,
+            "invalid_fraction": invalid,
+            "versions": {"energy_stereo": __version__},
+        }
+        atomic_write_bytes(args.json, json.dumps(record, indent=2).encode())
+    print(
+        f"pipeline (AD-Census + SGM {args.paths} paths + checks): {seconds:.2f}s, "
+        f"{100 * invalid:.1f}% invalid"
+    )
+    kind = (
+        "float pixels, inf = invalid"
+        if out.suffix.lower() == ".pfm"
+        else "16-bit, disparity x 256, 0 = invalid"
+    )
+    print(f"wrote {out} ({kind}) and {vis}")
+    return 0
+
+
 def cmd_solve(args: argparse.Namespace) -> int:
     from solvers import get_solver, solve
 
@@ -166,7 +223,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
     _check_output(vis, (".png",), "visualisation")
     if args.json:
         _check_output(Path(args.json), (".json",), "result file")
-    method = args.method or _default_method()
+    if args.method in (None, "pipeline"):
+        return _solve_pipeline(args, out, vis)
+    if args.paths != 8 or args.no_fill:
+        raise InputError("--paths and --no-fill belong to the default pipeline, not to --method solvers")
+    method = args.method
     get_solver(method)
     options = _parse_options(args.option)
     left, right = read_image(args.left), read_image(args.right)
@@ -326,7 +387,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "solve",
         help="compute a disparity map from a rectified pair",
-        description="Build the energy of a rectified pair and minimise it.",
+        description="Compute the disparity of a rectified pair: by default with the stereo pipeline "
+        "(what the library does best in seconds); with --method, by minimising an energy built from "
+        "the energy options.",
     )
     p.add_argument("left", help="left image (PNG, PGM/PPM, ...)")
     p.add_argument("right", help="right image")
@@ -335,7 +398,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--vis", help="colour visualisation PNG (default OUTPUT-vis.png)")
     p.add_argument("--json", help="write the result record (energies, history, options) as JSON")
-    p.add_argument("-m", "--method", help="solver (see `energy-stereo methods`); default expansion")
+    p.add_argument(
+        "-m",
+        "--method",
+        help="energy solver (see `energy-stereo methods`); default: the stereo pipeline "
+        "(AD-Census costs, 8-path SGM, left-right check, filling, weighted median)",
+    )
+    p.add_argument("--paths", type=int, default=8, choices=[4, 8, 16], help="pipeline: SGM paths (default 8)")
+    p.add_argument(
+        "--no-fill", action="store_true", help="pipeline: leave pixels failing the checks invalid (inf)"
+    )
     p.add_argument("--max-iter", type=int, help="maximum iterations of the solver")
     p.add_argument("--time-limit", type=float, help="seconds after which the solver stops")
     p.add_argument(
@@ -344,6 +416,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-v", "--verbose", action="store_true", help="print every iteration")
     _add_energy_args(p)
     p.set_defaults(func=cmd_solve)
+    _SOLVE_DEFAULTS.update({name: p.get_default(name) for name in _ENERGY_OPTIONS})
 
     p = sub.add_parser(
         "evaluate",

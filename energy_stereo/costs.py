@@ -20,12 +20,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._cost_kernels import census_codes, hamming_cost, shifted_cost
+from ._cost_kernels import census_codes, hamming_cost, shifted_cost, support_weight_aggregate
 from .errors import InputError
 
 __all__ = [
     "METRICS",
+    "ad_census_cost",
+    "aggregate_adaptive_weights",
     "aggregate_box",
+    "aggregate_shiftable",
     "birchfield_tomasi",
     "census_cost",
     "census_transform",
@@ -37,7 +40,7 @@ __all__ = [
     "zncc_cost",
 ]
 
-METRICS = ("absolute", "squared", "bt", "bt_squared", "census", "zncc")
+METRICS = ("absolute", "squared", "bt", "bt_squared", "census", "zncc", "ad_census")
 
 
 def _as_image(image: np.ndarray, name: str) -> np.ndarray:
@@ -272,7 +275,8 @@ def census_transform(image: np.ndarray, patch: int | tuple[int, int] = (7, 9)) -
         raise InputError(f"a census patch has at most 64 neighbours, got {h}x{w}")
     grey = _grey(_as_image(image, "image"))
     codes = np.empty(grey.shape, dtype=np.uint64)
-    census_codes(grey, h // 2, w // 2, codes)
+    padded = np.pad(grey, ((h // 2, h // 2), (w // 2, w // 2)), mode="edge")
+    census_codes(padded, h // 2, w // 2, codes)
     return codes
 
 
@@ -283,8 +287,12 @@ def census_cost(
     *,
     patch: int | tuple[int, int] = (7, 9),
     out_of_image: str | float = "worst",
+    dtype: np.dtype | type = np.int32,
 ) -> np.ndarray:
-    """Hamming distance of the census codes of left ``(x, y)`` and right ``(x - d, y)`` (int32).
+    """Hamming distance of the census codes of left ``(x, y)`` and right ``(x - d, y)``.
+
+    The distances are written as ``dtype`` (int32 by default; float32 saves a conversion
+    where a float volume is wanted).
 
     A robust cost: invariant to any monotonic change of brightness, and to outliers within the
     patch up to the bits they flip. ``"worst"`` is the number of bits.
@@ -299,7 +307,14 @@ def census_cost(
     h, w = _patch(patch, "census patch")
     bits = h * w - 1
     fill, clamp = _fill(out_of_image, bits)
-    volume = np.empty((*left.shape[:2], len(disparities)), dtype=np.int32)
+    if np.dtype(dtype) not in (
+        np.dtype(np.int32),
+        np.dtype(np.int64),
+        np.dtype(np.float32),
+        np.dtype(np.float64),
+    ):
+        raise InputError(f"census costs are int32, int64, float32 or float64, got {np.dtype(dtype)}")
+    volume = np.empty((*left.shape[:2], len(disparities)), dtype=dtype)
     hamming_cost(
         census_transform(left, (h, w)),
         census_transform(right, (h, w)),
@@ -366,6 +381,55 @@ def zncc_cost(
     return volume
 
 
+def ad_census_cost(
+    left: np.ndarray,
+    right: np.ndarray,
+    disparities: np.ndarray,
+    *,
+    lambda_census: float = 30.0,
+    lambda_ad: float = 10.0,
+    patch: int | tuple[int, int] = (7, 9),
+    out_of_image: str | float = "worst",
+) -> np.ndarray:
+    """AD-Census: ``rho(census, lambda_census) + rho(AD, lambda_ad)``, ``rho(c, l) = 1 - exp(-c / l)``.
+
+    ``AD`` is the mean over the channels of the absolute colour difference and ``census`` the
+    Hamming distance of :func:`census_cost`. The robust exponential bounds each term by 1, so
+    neither dominates: census is reliable in texture and under radiometric change, AD in
+    repetitive or flat regions where census codes are alike. Float32 in ``[0, 2)``; ``"worst"``
+    is the value for the largest cost of each term.
+
+    References
+    ----------
+    X. Mei, X. Sun, M. Zhou, S. Jiao, H. Wang and X. Zhang, "On building an accurate stereo
+    matching system on graphics hardware", ICCV Workshops 2011 (the defaults are theirs).
+    """
+    if lambda_census <= 0 or lambda_ad <= 0:
+        raise InputError(f"AD-Census lambdas must be > 0, got {lambda_census} and {lambda_ad}")
+    left, right = _check_pair(left, right)
+    census = census_cost(left, right, disparities, patch=patch, out_of_image=out_of_image)
+    channels = 1 if left.ndim == 2 else left.shape[2]
+    integer = np.issubdtype(left.dtype, np.integer) and np.issubdtype(right.dtype, np.integer)
+    absolute = pixel_cost(
+        left,
+        right,
+        disparities,
+        metric="absolute",
+        out_of_image=out_of_image,
+        dtype=None if integer else np.float32,
+    )
+
+    def rho(cost: np.ndarray, scale: float) -> np.ndarray:
+        if cost.dtype.kind in "iu" and cost.size and 0 <= cost.min() and cost.max() <= 1 << 16:
+            # integer costs: look the robust term up (exactly the same values, a third of the time)
+            return np.take(-np.expm1(-np.arange(int(cost.max()) + 1) / scale).astype(np.float32), cost)
+        return -np.expm1(-cost.astype(np.float32) / np.float32(scale))
+
+    volume = rho(census, lambda_census)
+    volume += rho(absolute, channels * lambda_ad)
+    return volume
+
+
 def aggregate_box(volume: np.ndarray, size: int, *, mode: str = "sum") -> np.ndarray:
     """Sum (or mean) of the costs over a ``size x size`` window around each pixel.
 
@@ -415,6 +479,95 @@ def aggregate_box(volume: np.ndarray, size: int, *, mode: str = "sum") -> np.nda
     return total.astype(volume.dtype)
 
 
+def aggregate_shiftable(volume: np.ndarray, size: int) -> np.ndarray:
+    """Shiftable windows: per pixel and label, the least ``size x size`` box sum among all the
+    windows that contain the pixel (not only the one centred on it).
+
+    A window that straddles a depth edge gets a high cost at every label; shifting it to lie on
+    one side of the edge keeps the foreground fattening of box windows small. Computed as a
+    ``size x size`` minimum filter of the box sums, so it costs O(1) per pixel and label.
+    Integer volumes stay integer.
+
+    References
+    ----------
+    A. F. Bobick and S. S. Intille, "Large occlusion stereo", IJCV 33(3), 1999;
+    D. Scharstein and R. Szeliski, IJCV 2002, Sec. 3.2 (shiftable windows as a min filter).
+    """
+    from scipy.ndimage import minimum_filter
+
+    total = aggregate_box(volume, size)
+    if size == 1:
+        return total
+    return minimum_filter(total, size=(size, size, 1), mode="nearest")
+
+
+def _lab(image: np.ndarray) -> np.ndarray:
+    """CIELab (L in 0..100) of an RGB image, or the grey level scaled to 0..100."""
+    import cv2
+
+    image = _as_image(image, "image").astype(np.float32)
+    scale = 1.0 / 255.0 if image.max(initial=0) > 1.0 else 1.0
+    if image.shape[2] == 3:
+        return cv2.cvtColor(image * scale, cv2.COLOR_RGB2LAB).astype(np.float64)
+    return (image[..., :1] * (100.0 * scale)).astype(np.float64)
+
+
+def aggregate_adaptive_weights(
+    volume: np.ndarray,
+    left: np.ndarray,
+    right: np.ndarray | None = None,
+    *,
+    size: int = 35,
+    gamma_c: float = 5.0,
+    gamma_p: float = 17.5,
+    dmin: int = 0,
+) -> np.ndarray:
+    """Adaptive support weights (Yoon and Kweon): a window sum in which each neighbour ``q`` of
+    ``p`` weighs ``exp(-(dc(p, q) / gamma_c + dg(p, q) / gamma_p))``.
+
+    ``dc`` is the CIELab colour distance and ``dg`` the distance in pixels, so the support
+    follows the colour segment of ``p`` without any segmentation. With ``right`` the weights
+    are symmetric, ``w(p, q) w(p_d, q_d)`` with ``p_d`` the matching right pixel, as in the
+    paper; without it, left weights only (a third faster, slightly fattened at depth edges).
+    The result is the normalised sum (float32). The cost is ``O(size^2)`` per pixel and label:
+    the paper's ``size = 35`` takes tens of seconds on a 450x375 pair with 60 labels.
+
+    References
+    ----------
+    K.-J. Yoon and I. S. Kweon, "Adaptive Support-Weight Approach for Correspondence Search",
+    IEEE TPAMI 28(4), 2006 (defaults: 35x35 window, gamma_c = 5, gamma_p = 17.5).
+    """
+    volume = np.asarray(volume)
+    if volume.ndim != 3:
+        raise InputError(f"cost volume must be (H, W, L), got {volume.shape}")
+    if int(size) != size or size < 1 or size % 2 == 0:
+        raise InputError(f"window size must be a positive odd integer, got {size}")
+    if gamma_c <= 0 or gamma_p <= 0:
+        raise InputError(f"gamma_c and gamma_p must be > 0, got {gamma_c} and {gamma_p}")
+    lab_left = _lab(left)
+    if lab_left.shape[:2] != volume.shape[:2]:
+        raise InputError(f"image {lab_left.shape[:2]} and cost volume {volume.shape[:2]} differ in size")
+    if right is None:
+        lab_right = np.empty((0, 0, lab_left.shape[2]))
+    else:
+        lab_right = _lab(right)
+        if lab_right.shape != lab_left.shape:
+            raise InputError(f"left {lab_left.shape} and right {lab_right.shape} images differ in shape")
+    out = np.empty(volume.shape, dtype=np.float32)
+    disparities = np.arange(dmin, dmin + volume.shape[2], dtype=np.int64)
+    support_weight_aggregate(
+        np.ascontiguousarray(volume, dtype=np.float32),
+        lab_left,
+        lab_right,
+        disparities,
+        int(size) // 2,
+        float(gamma_c),
+        float(gamma_p),
+        out,
+    )
+    return out
+
+
 def cost_volume(
     left: np.ndarray,
     right: np.ndarray,
@@ -438,11 +591,12 @@ def cost_volume(
         Rectified pair, ``(H, W)`` grey or ``(H, W, C)`` colour, integer or float.
     dmin, dmax, n_labels : int
         The disparity range: ``dmin .. dmax`` or ``n_labels`` labels from ``dmin``.
-    metric : {"absolute", "squared", "bt", "bt_squared", "census", "zncc"}
+    metric : {"absolute", "squared", "bt", "bt_squared", "census", "zncc", "ad_census"}
         Pixel dissimilarity: absolute or squared difference, Birchfield–Tomasi, or the patch
-        costs census (Hamming distance of census codes) and ``1 - ZNCC``.
+        costs census (Hamming distance of census codes), ``1 - ZNCC`` and their robust
+        combination AD-Census (:func:`ad_census_cost`).
     truncation : float, optional
-        Cap applied to each pixel cost before aggregation.
+        Cap applied to each pixel (or patch) cost before aggregation: the truncated forms.
     out_of_image : {"worst", "clamp"} or float
         Cost where the match leaves the right image.
     window : int
@@ -488,15 +642,23 @@ def cost_volume(
             out_of_image=out_of_image,
             dtype=dtype,
         )
-    elif metric in ("census", "zncc"):
-        if truncation is not None or dtype is not None:
-            raise InputError(f"{metric} costs take no truncation or dtype")
-        fn = census_cost if metric == "census" else zncc_cost
+    elif metric in ("census", "zncc", "ad_census"):
+        if dtype is not None and metric != "census":
+            raise InputError(f"{metric} costs are float32; dtype applies to pixel and census costs only")
+        fn = {"census": census_cost, "zncc": zncc_cost, "ad_census": ad_census_cost}[metric]
         extra = {} if patch is None else {"patch": patch}
+        if dtype is not None:
+            extra["dtype"] = dtype
         volume = fn(left, right, disparities, out_of_image=out_of_image, **extra)
+        if truncation is not None:
+            if not truncation > 0:
+                raise InputError(f"truncation must be > 0, got {truncation}")
+            kind = volume.dtype.type
+            cap = kind(truncation) if volume.dtype.kind == "f" else kind(int(truncation))
+            np.minimum(volume, cap, out=volume)
     else:
         raise InputError(f"unknown matching cost {metric!r}; valid: {', '.join(METRICS)}")
-    if patch is not None and metric not in ("census", "zncc"):
+    if patch is not None and metric not in ("census", "zncc", "ad_census"):
         raise InputError(f"patch applies to census and zncc costs, not {metric!r}")
     return aggregate_box(volume, window, mode=aggregation) if window != 1 else volume
 

@@ -394,7 +394,7 @@ class Problem:
             if not np.all(np.isfinite(unary)):
                 raise InputError("data costs must be finite (no NaN or inf); use a large finite cost instead")
             if unary.dtype != np.float64:
-                unary = unary.astype(np.float32)
+                unary = unary.astype(np.float32, copy=False)
         elif unary.dtype == np.uint64 or unary.dtype.itemsize > 8:
             raise InputError(f"unsupported integer dtype {unary.dtype}; use int64 or smaller")
         self._unary = _readonly(unary)

@@ -1,5 +1,5 @@
 """Post-processing of disparity maps (any solver's output): sub-pixel refinement, left-right
-consistency, speckle removal, median filtering and occlusion filling.
+consistency, speckle removal, median and colour-weighted median filtering, occlusion filling.
 
 Disparities are float pixels; an invalid pixel is ``inf`` (or NaN on input). Every function
 returns a new array and leaves its inputs alone.
@@ -8,10 +8,13 @@ References
 ----------
 H. Hirschmüller, "Stereo Processing by Semiglobal Matching and Mutual Information", IEEE TPAMI
 30(2), 2008 (sub-pixel fit, left-right check, speckle filter, background filling).
+Z. Ma, K. He, Y. Wei, J. Sun and E. Wu, "Constant Time Weighted Median Filtering for Stereo
+Matching and Beyond", ICCV 2013 (weighted median as a disparity refinement).
 """
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 from .errors import InputError
@@ -23,6 +26,7 @@ __all__ = [
     "remove_speckles",
     "right_disparity",
     "subpixel",
+    "weighted_median_filter",
 ]
 
 
@@ -155,4 +159,82 @@ def fill_invalid(disparity: np.ndarray) -> np.ndarray:
         right_val = np.where(right_idx < width, disparity[y, np.minimum(right_idx, width - 1)], np.inf)
         holes = ~valid[y]
         out[y, holes] = np.minimum(left_val, right_val)[holes]
+    return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _weighted_median(disp, guide, radius, sigma_color, sigma_space, lowest, step, n_bins, out):
+    # pragma: no cover - compiled
+    height, width = disp.shape
+    channels = guide.shape[2]
+    for y in nb.prange(height):
+        hist = np.zeros(n_bins)
+        for x in range(width):
+            hist[:] = 0.0
+            total = 0.0
+            for yy in range(max(0, y - radius), min(height, y + radius + 1)):
+                for xx in range(max(0, x - radius), min(width, x + radius + 1)):
+                    v = disp[yy, xx]
+                    if not np.isfinite(v):
+                        continue
+                    dc = 0.0
+                    for c in range(channels):
+                        dc += abs(guide[y, x, c] - guide[yy, xx, c])
+                    ds = np.sqrt((yy - y) * (yy - y) + (xx - x) * (xx - x))
+                    w = np.exp(-dc / sigma_color - ds / sigma_space)
+                    hist[int(np.rint((v - lowest) / step))] += w
+                    total += w
+            if total == 0.0:
+                out[y, x] = disp[y, x]
+                continue
+            acc = 0.0
+            for b in range(n_bins):
+                acc += hist[b]
+                if acc >= 0.5 * total:
+                    out[y, x] = lowest + b * step
+                    break
+
+
+def weighted_median_filter(
+    disparity: np.ndarray,
+    guide: np.ndarray,
+    *,
+    radius: int = 9,
+    sigma_color: float = 10.0,
+    sigma_space: float = 9.0,
+    step: float | None = None,
+) -> np.ndarray:
+    """Colour-weighted median: each pixel takes the weighted median of the valid disparities in
+    its ``(2 radius + 1)^2`` window, neighbour ``q`` weighing
+    ``exp(-|I_p - I_q|_1 / sigma_color - |p - q| / sigma_space)`` on the ``guide`` image.
+
+    It removes streaks and filling errors while keeping depth edges on colour edges, and it
+    fills invalid pixels that have a valid neighbour in the window (the others stay invalid).
+    Disparities are binned at ``step`` pixels (default 1 for integer maps, 1/16 otherwise).
+    """
+    disparity = _disparity(disparity)
+    guide = np.asarray(guide, dtype=np.float64)
+    if guide.ndim == 2:
+        guide = guide[..., None]
+    if guide.ndim != 3 or guide.shape[:2] != disparity.shape:
+        raise InputError(f"guide image {guide.shape[:2]} and disparity {disparity.shape} differ in size")
+    if int(radius) != radius or radius < 0:
+        raise InputError(f"radius must be an integer >= 0, got {radius}")
+    if sigma_color <= 0 or sigma_space <= 0:
+        raise InputError(f"sigmas must be > 0, got {sigma_color} and {sigma_space}")
+    valid = np.isfinite(disparity)
+    if not valid.any():
+        return disparity.copy()
+    values = disparity[valid]
+    if step is None:
+        step = 1.0 if np.all(values == np.rint(values)) else 1.0 / 16.0
+    if step <= 0:
+        raise InputError(f"step must be > 0, got {step}")
+    lowest = float(values.min())
+    n_bins = int(np.rint((float(values.max()) - lowest) / step)) + 1
+    if n_bins > 1 << 16:
+        raise InputError(f"{n_bins} disparity bins at step {step}; use a larger step")
+    out = np.empty_like(disparity)
+    sigmas = (float(sigma_color), float(sigma_space))
+    _weighted_median(disparity, guide, int(radius), *sigmas, lowest, float(step), n_bins, out)
     return out

@@ -7,7 +7,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["colorize_disparity", "error_map"]
+__all__ = ["colorize_disparity", "error_map", "plot_window_study"]
 
 
 def colorize_disparity(
@@ -51,3 +51,26 @@ def error_map(
     out[region & valid & bad] = 0
     out[region & ~valid] = (220, 30, 30)
     return out
+
+
+def plot_window_study(study, ax=None):
+    """Draw a :class:`~energy_stereo.stereo.WindowStudy`: bad pixels (%) against window size,
+    one line per region; returns the matplotlib Figure (save it with ``fig.savefig``)."""
+    import matplotlib
+
+    if ax is None:
+        matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(5, 3.4), layout="constrained")
+    else:
+        fig = ax.figure
+    for region, rates in study.bad.items():
+        ax.plot(study.sizes, rates, marker="o", label=region)
+    ax.set_xlabel("window size W (pixels)")
+    ax.set_ylabel(f"bad pixels > {study.threshold:g} px (%)")
+    ax.set_title(f"{study.scene}: {study.metric}, {study.aggregation} windows")
+    ax.set_xticks(study.sizes)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return fig

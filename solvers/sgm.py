@@ -44,17 +44,16 @@ def _step_costs(problem: Problem, dy: int, dx: int) -> np.ndarray:
         sign = 1 if (dy, dx) == (ey, ex) else -1 if (dy, dx) == (-ey, -ex) else 0
         if not sign:
             continue
-        w = weight.astype(np.float32) * np.float32(problem.lam)
-        # edge (y, x) -> (y + ey, x + ex) with weight[y, x - max(0, -ex)]
-        ys, xs = np.mgrid[0 : height - ey, max(0, -ex) : width - max(0, ex)]
+        # weight[y, x - max(0, -ex)] belongs to the edge (y, x) -> (y + ey, x + ex)
+        x0, x1 = max(0, -ex), width - max(0, ex)
         if sign > 0:  # the step arrives at the edge's second end
-            out[ys + ey, xs + ex] = w
+            out[ey:, x0 + ex : x1 + ex] = weight * np.float32(problem.lam)
         else:
-            out[ys, xs] = w
+            out[: height - ey, x0:x1] = weight * np.float32(problem.lam)
     return out
 
 
-def aggregate(problem: Problem, paths: int = 8) -> np.ndarray:
+def aggregate(problem: Problem, paths: int = 8, *, winners: np.ndarray | None = None) -> np.ndarray:
     """The SGM volume ``S(p, d) = sum_r L_r(p, d)`` (float32, shape ``(H, W, L)``).
 
     ``L_r(p, d) = C(p, d) + min_d' (L_r(p - r, d') + c_p V(d', d)) - min_k L_r(p - r, k)`` along
@@ -71,84 +70,140 @@ def aggregate(problem: Problem, paths: int = 8) -> np.ndarray:
     reach = window_reach(problem)
     cap = np.float32(1.0 if problem.smoothness.kind == "potts" else table.max())
     cost = np.ascontiguousarray(problem.unary, dtype=np.float32)
-    total = np.zeros_like(cost)
-    scratch = np.empty_like(cost)
-    for dy, dx in PATHS[:paths]:
-        _path(
-            cost,
-            dy,
-            dx,
-            _step_costs(problem, dy, dx),
-            kind,
-            np.float32(trunc),
-            table,
-            reach,
-            cap,
-            scratch,
-            total,
-        )
+    total = np.empty_like(cost)
+    args = (kind, np.float32(trunc), table, reach, cap)
+    # 1. the horizontal paths, rows in parallel; they initialise the total
+    _horizontal(cost, _step_costs(problem, 0, 1), _step_costs(problem, 0, -1), *args, total)
+    # 2. every downward path in one sweep over the rows, then every upward one; the last
+    #    sweep completes each pixel's total and can take its winner there and then
+    none = np.empty((0, 0), dtype=np.int64)
+    for sign in (1, -1):
+        dirs = np.array([d for d in PATHS[:paths] if d[0] * sign > 0], dtype=np.int64)
+        steps = np.stack([_step_costs(problem, int(dy), int(dx)) for dy, dx in dirs])
+        _vertical(cost, dirs, steps, *args, total, winners if sign < 0 and winners is not None else none)
     return total
 
 
-@nb.njit(cache=True, parallel=True)
-def _path(cost, dy, dx, step, kind, trunc, table, reach, cap, lr, total):  # pragma: no cover - compiled
-    """Aggregate along ``(dy, dx)`` into ``lr`` and add it to ``total``."""
+def sgm_labels(problem: Problem, paths: int = 8) -> np.ndarray:
+    """``argmin_d S(p, d)`` of :func:`aggregate` (ties to the lowest label), taken inside the
+    last sweep instead of in a second pass over the volume."""
+    winners = np.empty(problem.shape, dtype=np.int64)
+    aggregate(problem, paths, winners=winners)
+    return winners
+
+
+#: Fast-math flags of the path kernels: no NaN and no signed zeros let LLVM vectorise the
+#: minimum reductions; the sums stay in order (no reassociation), infinities stay exact.
+_FLAGS = {"nnan", "nsz"}
+
+
+@nb.njit(cache=True, fastmath=_FLAGS)
+def _advance(here, prev, lowest, c, kind, trunc, table, reach, cap, cur, out, v, z):  # pragma: no cover
+    """One step of a path: ``cur = here + minconv(prev) - lowest``; returns ``min(cur)``.
+
+    ``here`` is the pixel's cost row. For Potts and SGM's P1/P2 term (reach 0 or 1) the
+    min-convolution is written out branch-free, which lets the compiler vectorise it."""
+    n = cur.shape[0]
+    if 0 <= reach <= 1 and n >= 2:
+        c1 = c * (table[0, 1] if reach == 1 else cap)
+        jump = lowest + c * cap
+        cur[0] = here[0] + min(min(prev[0], prev[1] + c1), jump) - lowest
+        for d in range(1, n - 1):
+            cur[d] = here[d] + min(min(prev[d], min(prev[d - 1], prev[d + 1]) + c1), jump) - lowest
+        cur[n - 1] = here[n - 1] + min(min(prev[n - 1], prev[n - 2] + c1), jump) - lowest
+    else:
+        if reach >= 0:
+            min_convolve_window(prev, lowest, c, cap, table[0], reach, out)
+        else:
+            min_convolve_from(prev, lowest, c, kind, trunc, table, out, v, z)
+        for d in range(n):
+            cur[d] = here[d] + out[d] - lowest
+    best = cur[0]
+    for d in range(1, n):
+        best = min(best, cur[d])
+    return best
+
+
+@nb.njit(cache=True, fastmath=_FLAGS)
+def _start(here, cur):  # pragma: no cover - compiled
+    """A path entering the image: ``cur = here``; returns ``min(cur)``."""
+    best = here[0]
+    for d in range(cur.shape[0]):
+        cur[d] = here[d]
+        best = min(best, here[d])
+    return best
+
+
+@nb.njit(cache=True, parallel=True, fastmath=_FLAGS)
+def _horizontal(cost, step_right, step_left, kind, trunc, table, reach, cap, total):  # pragma: no cover
+    """``total = L_(0,1) + L_(0,-1)``: both horizontal paths of each row, rows in parallel."""
     height, width, n = cost.shape
+    args = (kind, trunc, table, reach, cap)
+    for y in nb.prange(height):
+        a = np.empty(n, dtype=np.float32)
+        b = np.empty(n, dtype=np.float32)
+        out = np.empty(n, dtype=np.float32)
+        v = np.empty(n, dtype=np.int64)
+        z = np.empty(n + 1)
+        row, acc = cost[y], total[y]
+        lowest = _start(row[0], a)
+        acc[0] = a
+        for x in range(1, width):
+            lowest = _advance(row[x], a, lowest, step_right[y, x], *args, b, out, v, z)
+            for d in range(n):
+                acc[x, d] = b[d]
+            a, b = b, a
+        lowest = _start(row[width - 1], a)
+        for d in range(n):
+            acc[width - 1, d] += a[d]
+        for x in range(width - 2, -1, -1):
+            lowest = _advance(row[x], a, lowest, step_left[y, x], *args, b, out, v, z)
+            for d in range(n):
+                acc[x, d] += b[d]
+            a, b = b, a
+
+
+@nb.njit(cache=True, parallel=True, fastmath=_FLAGS)
+def _vertical(cost, dirs, steps, kind, trunc, table, reach, cap, total, winners):  # pragma: no cover
+    """``total += sum_k L_(dirs[k])`` for paths that all go down (or all up), in one sweep over
+    the rows; each path keeps its last three rows (steps of up to two rows), and the pixels of
+    a row run in parallel. A non-empty ``winners`` (H, W) receives ``argmin_d total``."""
+    height, width, n = cost.shape
+    n_paths = dirs.shape[0]
+    ring = np.empty((n_paths, 3, width, n), dtype=np.float32)
+    low = np.empty((n_paths, 3, width), dtype=np.float32)
+    down = dirs[0, 0] > 0
+    args = (kind, trunc, table, reach, cap)
     n_chunks = 16
-    if dy == 0:
-        for y in nb.prange(height):
-            _run_line(cost, lr, total, step, y, dx, width, kind, trunc, table, reach, cap)
-        return
-    y_order = range(height) if dy > 0 else range(height - 1, -1, -1)
-    for y in y_order:
+    for s in range(height):
+        y = s if down else height - 1 - s
+        slot = s % 3
         for chunk in nb.prange(n_chunks):
-            out = np.empty(n, dtype=cost.dtype)
+            out = np.empty(n, dtype=np.float32)
             v = np.empty(n, dtype=np.int64)
             z = np.empty(n + 1)
-            x0 = chunk * width // n_chunks
-            x1 = (chunk + 1) * width // n_chunks
-            py = y - dy
-            for x in range(x0, x1):
-                px = x - dx
-                if py < 0 or py >= height or px < 0 or px >= width:
+            for x in range(chunk * width // n_chunks, (chunk + 1) * width // n_chunks):
+                here, acc = cost[y, x], total[y, x]
+                for k in range(n_paths):
+                    dy, dx = dirs[k, 0], dirs[k, 1]
+                    px = x - dx
+                    cur = ring[k, slot, x]
+                    if s < abs(dy) or px < 0 or px >= width:
+                        low[k, slot, x] = _start(here, cur)
+                    else:
+                        back = (s - abs(dy)) % 3
+                        prev = ring[k, back, px]
+                        low[k, slot, x] = _advance(
+                            here, prev, low[k, back, px], steps[k, y, x], *args, cur, out, v, z
+                        )
                     for d in range(n):
-                        lr[y, x, d] = cost[y, x, d]
-                        total[y, x, d] += cost[y, x, d]
-                    continue
-                _step(cost, lr, total, step[y, x], y, x, py, px, kind, trunc, table, reach, cap, out, v, z)
-
-
-@nb.njit(cache=True)
-def _run_line(cost, lr, total, step, y, dx, width, kind, trunc, table, reach, cap):  # pragma: no cover
-    n = cost.shape[2]
-    out = np.empty(n, dtype=cost.dtype)
-    v = np.empty(n, dtype=np.int64)
-    z = np.empty(n + 1)
-    start = 0 if dx > 0 else width - 1
-    for d in range(n):
-        lr[y, start, d] = cost[y, start, d]
-        total[y, start, d] += cost[y, start, d]
-    for s in range(1, width):
-        x = start + s * dx
-        _step(cost, lr, total, step[y, x], y, x, y, x - dx, kind, trunc, table, reach, cap, out, v, z)
-
-
-@nb.njit(cache=True)
-def _step(cost, lr, total, c, y, x, py, px, kind, trunc, table, reach, cap, out, v, z):  # pragma: no cover
-    n = cost.shape[2]
-    prev = lr[py, px]
-    lowest = prev[0]
-    for d in range(1, n):
-        if prev[d] < lowest:
-            lowest = prev[d]
-    if reach >= 0:
-        min_convolve_window(prev, lowest, c, cap, table[0], reach, out)
-    else:
-        min_convolve_from(prev, lowest, c, kind, trunc, table, out, v, z)
-    for d in range(n):
-        val = cost[y, x, d] + out[d] - lowest
-        lr[y, x, d] = val
-        total[y, x, d] += val
+                        acc[d] += cur[d]
+                if winners.shape[0] > 0:
+                    best = 0
+                    for d in range(1, n):
+                        if acc[d] < acc[best]:
+                            best = d
+                    winners[y, x] = best
 
 
 @register("sgm", init=None, grid_only=True)
@@ -173,7 +228,6 @@ def semi_global_matching(problem: Problem, labels: None, run: Run, *, paths: int
     H. Hirschmüller, "Stereo Processing by Semiglobal Matching and Mutual Information", IEEE
     TPAMI 30(2), 2008.
     """
-    total = aggregate(problem, paths)
-    out = np.argmin(total, axis=-1).astype(np.int64)
+    out = sgm_labels(problem, paths)
     run.record(1, out)
     return Outcome(out, status="done", iterations=1, message=f"semi-global matching over {paths} paths")

@@ -68,6 +68,27 @@ def test_solve_writes_disparity_and_picture(pair, tmp_path, capsys):
     assert png.shape == (40, 56) and np.nanmin(png) >= 1 / 256 and np.nanmax(png) <= 11
 
 
+def test_solve_defaults_to_the_pipeline(pair, tmp_path, capsys):
+    """No option but the range: the stereo pipeline, a float PFM in pixels, inf where invalid."""
+    left, right, scene = pair
+    out = tmp_path / "disp.pfm"
+    assert main(["solve", str(left), str(right), "-o", str(out), "--max-disparity", "11"]) == 0
+    assert "pipeline" in capsys.readouterr().out
+    disp = read_disparity(out)
+    assert disp.dtype.kind == "f" and np.isfinite(disp).all()
+    from energy_stereo import score_disparity
+
+    assert score_disparity(disp, scene.gt, scene.masks).bad("nonocc") < 15
+    holes = tmp_path / "holes.pfm"
+    args = ["solve", str(left), str(right), "-o", str(holes), "--labels", "12", "--no-fill"]
+    assert main([*args, "--json", str(tmp_path / "p.json")]) == 0
+    raw = read_image(holes)  # the file itself: inf marks invalid pixels (read_disparity gives NaN)
+    assert np.isinf(raw).any() and not np.isnan(raw).any()
+    record = json.loads((tmp_path / "p.json").read_text())
+    assert record["method"] == "pipeline" and record["options"] == {"paths": 8, "fill": False}
+    assert record["invalid_fraction"] == pytest.approx(np.isinf(raw).mean())
+
+
 def test_evaluate_prints_table(pair, tmp_path, capsys):
     _left, _right, scene = pair
     from energy_stereo import write_disparity
@@ -87,9 +108,12 @@ def test_evaluate_prints_table(pair, tmp_path, capsys):
     "extra, message",
     [
         (["--max-disparity", "5", "-m", "nosuch"], "unknown method 'nosuch'"),
-        (["--max-disparity", "5", "--lambda", "-2"], "lambda must be >= 0"),
+        (["--max-disparity", "5", "-m", "icm", "--lambda", "-2"], "lambda must be >= 0"),
+        (["--max-disparity", "5", "--lambda", "3"], "--lambda shape an energy"),
+        (["--max-disparity", "5", "-m", "icm", "--no-fill"], "belong to the default pipeline"),
         (["--max-disparity", "5", "-m", "icm", "--option", "bogus=1"], "unknown option(s) bogus"),
         (["--min-disparity", "6", "--max-disparity", "5"], "empty"),
+        (["--min-disparity", "6", "--max-disparity", "5", "-m", "icm"], "empty"),
         ([], "disparity range"),
     ],
 )

@@ -14,6 +14,7 @@ from energy_stereo.postprocess import (
     remove_speckles,
     right_disparity,
     subpixel,
+    weighted_median_filter,
 )
 
 
@@ -79,3 +80,71 @@ def test_fill_speckles_median():
     assert np.isinf(cleaned[1, 7]) and np.isfinite(np.delete(cleaned.ravel(), 17)).all()
     assert median_filter(speck, 3)[1, 7] == 8.0
     assert np.isinf(median_filter(holes, 3)[2, 4])
+
+
+def naive_weighted_median(disparity, guide, radius, sc, ss):
+    h, w = disparity.shape
+    out = disparity.copy()
+    for y in range(h):
+        for x in range(w):
+            values, weights = [], []
+            for yy in range(max(0, y - radius), min(h, y + radius + 1)):
+                for xx in range(max(0, x - radius), min(w, x + radius + 1)):
+                    if np.isfinite(disparity[yy, xx]):
+                        dc = np.abs(guide[y, x].astype(float) - guide[yy, xx]).sum()
+                        values.append(disparity[yy, xx])
+                        weights.append(np.exp(-dc / sc - np.hypot(yy - y, xx - x) / ss))
+            if values:
+                order = np.argsort(values, kind="stable")
+                cum = np.cumsum(np.array(weights)[order])
+                out[y, x] = np.array(values)[order][np.searchsorted(cum, 0.5 * cum[-1] - 1e-12)]
+    return out
+
+
+def test_weighted_median_matches_the_definition():
+    rng = np.random.default_rng(5)
+    disparity = rng.integers(0, 6, size=(9, 11)).astype(float)
+    disparity[rng.random(disparity.shape) < 0.2] = np.inf
+    guide = rng.integers(0, 256, size=(9, 11, 3), dtype=np.uint8)
+    got = weighted_median_filter(disparity, guide, radius=2, sigma_color=30.0, sigma_space=2.0)
+    want = naive_weighted_median(disparity, guide, 2, 30.0, 2.0)
+    np.testing.assert_array_equal(got, want)
+    assert np.isfinite(got).all()  # every hole had a valid neighbour
+
+
+def test_weighted_median_keeps_colour_edges():
+    """Salt noise and holes go; the depth edge stays on the colour edge, pixel exact."""
+    truth = np.full((20, 30), 3.0)
+    truth[:, 12:] = 9.0
+    guide = np.where(truth[..., None] > 5, [200, 40, 40], [30, 60, 180]).astype(np.uint8)
+    noisy = truth.copy()
+    rng = np.random.default_rng(2)
+    noisy[rng.random(truth.shape) < 0.15] = 6.0
+    noisy[5, 10:14] = np.inf
+    out = weighted_median_filter(noisy, guide, radius=4)
+    np.testing.assert_array_equal(out, truth)
+    sub = weighted_median_filter(truth + 0.25, guide, radius=1)
+    np.testing.assert_array_equal(sub, truth + 0.25)  # sub-pixel values kept (1/16 bins)
+    with pytest.raises(InputError, match="differ"):
+        weighted_median_filter(truth, guide[:5])
+
+
+def test_default_pipeline_on_a_synthetic_scene():
+    from energy_stereo import score_disparity
+    from energy_stereo.stereo import compute_disparity
+    from energy_stereo.synthetic import planar_scene
+
+    scene = planar_scene((90, 120), n_labels=20, seed=3)
+    disparity = compute_disparity(scene.left, scene.right, max_disparity=19)
+    assert disparity.dtype == np.float64 and np.isfinite(disparity).all()
+    score = score_disparity(disparity, scene.gt, scene.masks)
+    assert score.bad("nonocc") < 5.0
+    holes = compute_disparity(scene.left, scene.right, max_disparity=19, fill=False)
+    assert np.isinf(holes).any() and np.isinf(holes[scene.masks["nonocc"] == 0]).mean() > 0.3
+    finite = np.isfinite(holes)
+    assert score_disparity(holes, scene.gt, scene.masks, exclude_invalid=True).bad("nonocc") < 3.0
+    assert np.array_equal(finite, np.isfinite(holes))
+    with pytest.raises(InputError, match="max_disparity"):
+        compute_disparity(scene.left, scene.right, max_disparity=0)
+    with pytest.raises(InputError, match="edge_factor"):
+        compute_disparity(scene.left, scene.right, max_disparity=19, edge_factor=0)

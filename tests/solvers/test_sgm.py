@@ -9,7 +9,7 @@ from helpers import random_grid_problem
 from energy_stereo import OptionError, Smoothness
 from energy_stereo.stereo import sgm_penalties
 from solvers import solve
-from solvers.sgm import PATHS, aggregate
+from solvers.sgm import PATHS, aggregate, sgm_labels
 
 
 def reference_aggregate(problem, paths):
@@ -62,6 +62,8 @@ def test_sgm_solver():
     problem = random_grid_problem(rng, (6, 7), 4, sgm_penalties(4, 2, 9), 4)
     result = solve(problem, "sgm")
     assert np.array_equal(result.labels, np.argmin(aggregate(problem, 8), axis=-1))
+    for paths in (4, 8, 16):
+        assert np.array_equal(sgm_labels(problem, paths), np.argmin(aggregate(problem, paths), axis=-1))
     flat = random_grid_problem(rng, (6, 7), 4, Smoothness.potts(), 4, lam=0)
     assert np.array_equal(solve(flat, "sgm").labels, solve(flat, "wta").labels)
     with pytest.raises(OptionError, match="paths"):

@@ -1,0 +1,347 @@
+"""``energy-stereo bench stereo``: our semi-global matching and default pipeline beside OpenCV.
+
+Every method runs on the same rectified pairs in one process; times are the median wall-clock
+seconds of ``repeat`` interleaved runs, so the ratios (ours / OpenCV StereoSGBM) are what the
+benchmark reports, not the absolute seconds. Scores are Middlebury bad-pixel rates (> 1 px) in
+the non-occluded, all and near-discontinuity regions; an invalid pixel counts as bad.
+
+Methods
+-------
+``bm``, ``sgbm``, ``sgbm-hh``
+    OpenCV StereoBM (9x9 SAD on Sobel-prefiltered images), StereoSGBM in its default 5-path
+    single-pass mode and in its full 8-path mode (``MODE_HH``), with the settings of OpenCV's
+    own stereo sample (block 5, ``P1 = 8 * 3 * 25``, ``P2 = 32 * 3 * 25``, uniqueness 10,
+    speckle window 100, range 2, left-right check 1 px). Their holes are filled with
+    :func:`~energy_stereo.postprocess.fill_invalid`, as our pipeline fills its own.
+``sgm``
+    Ours, raw: census costs (7x9), 8-path semi-global matching (P1 = 10, P2 = 120), winner
+    take all; no post-processing. Its time is the like-for-like one to compare with SGBM.
+``pipeline``
+    :func:`~energy_stereo.stereo.compute_disparity` with its defaults (what ``energy-stereo
+    solve`` runs).
+``libsgm``
+    CNES libsgm (``pip install libsgm``), when installed: census costs, 8 paths, WTA.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = [
+    "STEREO_METHODS",
+    "StereoRow",
+    "bench_stereo",
+    "format_stereo_rows",
+    "libsgm_sgm",
+    "opencv_disparity",
+    "our_sgm",
+]
+
+#: Methods of the stereo benchmark, in table order.
+STEREO_METHODS = ("bm", "sgbm", "sgbm-hh", "libsgm", "sgm", "pipeline")
+
+#: Disparity range (max disparity) of each Middlebury v2 set.
+MAX_DISPARITY = {"tsukuba": 15, "venus": 19, "teddy": 59, "cones": 59}
+
+
+@dataclass
+class StereoRow:
+    """One method on one scene (``scene`` may name a scaled copy, e.g. ``teddy@1/2``)."""
+
+    scene: str
+    method: str
+    seconds: float | None
+    bad: dict[str, float] = field(default_factory=dict)  # region -> % bad (> 1 px)
+    invalid: float | None = None  # % of non-occluded pixels left invalid (before any filling)
+    pixels: int = 0
+    labels: int = 0
+    ratio_sgbm: float | None = None  # seconds / sgbm seconds, same scene and run
+    ratio_sgbm_hh: float | None = None  # seconds / sgbm-hh seconds
+    status: str = "ok"
+    note: str = ""
+
+    ns_per_pixel_label: float | None = None  # seconds per pixel and disparity label, in ns
+    status: str = "ok"
+    note: str = ""
+
+
+def opencv_disparity(
+    left: np.ndarray, right: np.ndarray, max_disparity: int, method: str = "sgbm", *, block: int = 5
+) -> np.ndarray:
+    """OpenCV's disparity (float pixels, ``inf`` where OpenCV marks it invalid).
+
+    ``method`` is ``bm``, ``sgbm`` (5 paths) or ``sgbm-hh`` (8 paths); the settings are those
+    of OpenCV's stereo sample (see the module docstring). Colour images are given to SGBM as
+    BGR, to BM as grey.
+    """
+    import cv2
+
+    n_disp = 16 * ((max_disparity + 1 + 15) // 16)
+    to_bgr = cv2.COLOR_RGB2BGR if np.asarray(left).ndim == 3 else None
+    if method == "bm":
+        grey = [cv2.cvtColor(im, cv2.COLOR_RGB2GRAY) if im.ndim == 3 else im for im in (left, right)]
+        matcher = cv2.StereoBM_create(numDisparities=n_disp, blockSize=9)
+        matcher.setUniquenessRatio(10)
+        matcher.setSpeckleWindowSize(100)
+        matcher.setSpeckleRange(2)
+        matcher.setDisp12MaxDiff(1)
+        raw = matcher.compute(*grey)
+    elif method in ("sgbm", "sgbm-hh"):
+        images = [cv2.cvtColor(im, to_bgr) if to_bgr is not None else im for im in (left, right)]
+        channels = 3 if to_bgr is not None else 1
+        matcher = cv2.StereoSGBM_create(
+            minDisparity=0,
+            numDisparities=n_disp,
+            blockSize=block,
+            P1=8 * channels * block * block,
+            P2=32 * channels * block * block,
+            disp12MaxDiff=1,
+            uniquenessRatio=10,
+            speckleWindowSize=100,
+            speckleRange=2,
+            mode=cv2.STEREO_SGBM_MODE_HH if method == "sgbm-hh" else cv2.STEREO_SGBM_MODE_SGBM,
+        )
+        raw = matcher.compute(*images)
+    else:
+        raise InputError(f"unknown OpenCV method {method!r}; valid: bm, sgbm, sgbm-hh")
+    disparity = raw.astype(np.float64) / 16.0
+    disparity[(raw < 0) | (disparity > max_disparity)] = np.inf
+    return disparity
+
+
+def our_sgm(left: np.ndarray, right: np.ndarray, max_disparity: int, *, paths: int = 8) -> np.ndarray:
+    """Our semi-global matching without post-processing: census 7x9, P1 = 10, P2 = 120, WTA."""
+    from solvers.sgm import sgm_labels
+
+    from .costs import cost_volume
+    from .energy import Problem
+    from .stereo import sgm_penalties
+
+    volume = cost_volume(left, right, dmax=max_disparity, metric="census", dtype=np.float32)
+    problem = Problem(volume, sgm_penalties(max_disparity + 1, 10, 120), 1)
+    return sgm_labels(problem, paths).astype(np.float64)
+
+
+#: The path order CNES libsgm expects (it reads the eight directions in this order).
+_LIBSGM_DIRECTIONS = [[0, 1], [1, 0], [1, 1], [1, -1], [0, -1], [-1, 0], [-1, -1], [-1, 1]]
+
+
+def libsgm_sgm(left: np.ndarray, right: np.ndarray, max_disparity: int) -> np.ndarray:
+    """CNES libsgm (``pip install libsgm``) on the same census volume and penalties as
+    :func:`our_sgm`; its aggregated volume equals ours exactly (tested), so only the time
+    differs."""
+    import c_libsgm
+
+    from .costs import cost_volume
+
+    volume = cost_volume(left, right, dmax=max_disparity, metric="census").astype(np.float32)
+    height, width, _ = volume.shape
+    p1 = np.full((height, width, 8), 10, dtype=np.float32)
+    p2 = np.full((height, width, 8), 120, dtype=np.float32)
+    directions = np.array(_LIBSGM_DIRECTIONS, dtype=np.int32)
+    segmentation = np.ones((height, width), dtype=np.float32)
+    total = c_libsgm.sgm_api(volume, p1, p2, directions, np.nan, segmentation, False, False)["cv"]
+    return np.argmin(total, axis=-1).astype(np.float64)
+
+
+def _runner(method: str) -> Callable[[np.ndarray, np.ndarray, int], np.ndarray]:
+    from .stereo import compute_disparity
+
+    if method in ("bm", "sgbm", "sgbm-hh"):
+        return lambda left, right, dmax: opencv_disparity(left, right, dmax, method)
+    if method == "sgm":
+        return our_sgm
+    if method == "libsgm":
+        return libsgm_sgm
+    if method == "pipeline":
+        return lambda left, right, dmax: compute_disparity(left, right, max_disparity=dmax)
+    raise InputError(f"unknown stereo method {method!r}; valid: {', '.join(STEREO_METHODS)}")
+
+
+def _half(scene_left: np.ndarray, scene_right: np.ndarray, gt: np.ndarray, masks: dict[str, np.ndarray]):
+    """A pair at half resolution (area averaging), with ground truth and masks to match."""
+    import cv2
+
+    height, width = gt.shape
+    size = (width // 2, height // 2)
+    left = cv2.resize(scene_left, size, interpolation=cv2.INTER_AREA)
+    right = cv2.resize(scene_right, size, interpolation=cv2.INTER_AREA)
+    half_gt = cv2.resize(gt.astype(np.float32), size, interpolation=cv2.INTER_NEAREST) / 2.0
+    half_masks = {
+        k: cv2.resize(m.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST).astype(bool)
+        for k, m in masks.items()
+    }
+    return left, right, half_gt, half_masks
+
+
+def _warm(methods: Sequence[str]) -> None:
+    """Load every kernel (numba cache) on a small random pair, so no timing includes it."""
+    rng = np.random.default_rng(0)
+    left = rng.integers(0, 256, size=(24, 40, 3), dtype=np.uint8)
+    right = np.roll(left, -2, axis=1)
+    for method in methods:
+        _runner(method)(left, right, 7)
+
+
+def bench_stereo(
+    names: Sequence[str] = ("tsukuba", "venus", "teddy", "cones"),
+    *,
+    methods: Sequence[str] = STEREO_METHODS,
+    peers: bool = True,
+    repeat: int = 3,
+    scaling: bool = True,
+    root: Path | str | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> list[StereoRow]:
+    """Time and score each method on each Middlebury v2 set; with ``scaling`` also on teddy at
+    half resolution and half the disparities (8x fewer pixel-labels), to show how the time
+    scales. Peers that are not installed (libsgm) get a row with status ``missing``.
+
+    Returns plain :class:`StereoRow` records; ``format_stereo_rows`` prints them.
+    """
+    from .data import load_middlebury
+    from .evaluation import score_disparity
+    from .postprocess import fill_invalid
+    from .stereo import compute_disparity
+
+    unknown = [m for m in methods if m not in STEREO_METHODS]
+    if unknown:
+        raise InputError(f"unknown stereo method(s) {', '.join(unknown)}; valid: {', '.join(STEREO_METHODS)}")
+    bad_names = [n for n in names if n not in MAX_DISPARITY]
+    if bad_names:
+        raise InputError(
+            f"stereo benchmark scenes are {', '.join(MAX_DISPARITY)}; got {', '.join(bad_names)}"
+        )
+    if repeat < 1:
+        raise InputError(f"repeat must be >= 1, got {repeat}")
+    wanted = [m for m in methods if peers or m in ("sgm", "pipeline")]
+    missing = [m for m in wanted if m == "libsgm" and not _has("c_libsgm")]
+    runnable = [m for m in wanted if m not in missing]
+    _warm(runnable)
+    cases = []
+    for name in names:
+        scene = load_middlebury(name, root=root)
+        cases.append((name, scene.left, scene.right, scene.gt, scene.masks, MAX_DISPARITY[name]))
+        if scaling and name == "teddy":
+            half = _half(scene.left, scene.right, scene.gt, scene.masks)
+            cases.append(("teddy@1/2", *half, (MAX_DISPARITY[name] + 1) // 2 - 1))
+    rows: list[StereoRow] = []
+    for label, left, right, gt, masks, dmax in cases:
+        seconds: dict[str, list[float]] = {m: [] for m in runnable}
+        maps: dict[str, np.ndarray] = {}
+        for r in range(repeat):
+            for method in runnable:
+                if progress:
+                    progress(f"stereo {label}: {method} (run {r + 1}/{repeat})")
+                run = _runner(method)
+                start = time.perf_counter()
+                maps[method] = run(left, right, dmax)
+                seconds[method].append(time.perf_counter() - start)
+        scene_rows = {}
+        for method in runnable:
+            raw = maps[method]
+            if method == "pipeline":
+                raw = compute_disparity(left, right, max_disparity=dmax, fill=False)
+            nonocc = masks.get("nonocc", np.isfinite(gt))
+            invalid = 100.0 * float((~np.isfinite(raw) & nonocc).sum()) / max(int(nonocc.sum()), 1)
+            final = fill_invalid(maps[method]) if method in ("bm", "sgbm", "sgbm-hh") else maps[method]
+            score = score_disparity(final, gt, masks)
+            scene_rows[method] = StereoRow(
+                scene=label,
+                method=method,
+                seconds=float(np.median(seconds[method])),
+                bad={region: round(score.bad(region), 2) for region in score.regions},
+                invalid=round(invalid, 2),
+                pixels=int(gt.size),
+                labels=dmax + 1,
+                ns_per_pixel_label=1e9 * float(np.median(seconds[method])) / (gt.size * (dmax + 1)),
+            )
+        for row in scene_rows.values():
+            for peer, attr in (("sgbm", "ratio_sgbm"), ("sgbm-hh", "ratio_sgbm_hh")):
+                if peer in scene_rows and scene_rows[peer].seconds:
+                    setattr(row, attr, row.seconds / scene_rows[peer].seconds)
+        rows.extend(scene_rows[m] for m in runnable)
+        rows.extend(StereoRow(label, m, None, status="missing", note="pip install libsgm") for m in missing)
+    return rows
+
+
+def _has(module: str) -> bool:
+    try:
+        __import__(module)
+    except ImportError:
+        return False
+    return True
+
+
+def format_stereo_rows(rows: Sequence[StereoRow]) -> str:
+    """The benchmark table: one line per scene and method."""
+    head = [
+        "scene",
+        "method",
+        "seconds",
+        "x sgbm",
+        "x sgbm-hh",
+        "nonocc %",
+        "all %",
+        "disc %",
+        "holes %",
+        "ns/px/label",
+    ]
+
+    def num(value: float | None, fmt: str) -> str:
+        return "-" if value is None else format(value, fmt)
+
+    body = []
+    for r in rows:
+        if r.status != "ok":
+            body.append([r.scene, r.method, r.status, "", "", "", "", "", "", r.note])
+            continue
+        body.append(
+            [
+                r.scene,
+                r.method,
+                num(r.seconds, ".3f"),
+                num(r.ratio_sgbm, ".2f"),
+                num(r.ratio_sgbm_hh, ".2f"),
+                num(r.bad.get("nonocc"), ".2f"),
+                num(r.bad.get("all"), ".2f"),
+                num(r.bad.get("disc"), ".2f"),
+                num(r.invalid, ".2f"),
+                num(r.ns_per_pixel_label, ".1f"),
+            ]
+        )
+    widths = [max(len(str(x[i])) for x in [head, *body]) for i in range(len(head))]
+    summary = _summary(rows)
+    lines = [
+        "  ".join(str(c).rjust(w) if i > 1 else str(c).ljust(w) for i, (c, w) in enumerate(zip(x, widths)))
+        for x in [head, *body]
+    ]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines + summary)
+
+
+def _summary(rows: Sequence[StereoRow]) -> list[str]:
+    """Lines comparing the pipeline with the best OpenCV SGBM and the published SGM figures."""
+    from .benchmarks import SGM_PUBLISHED
+
+    by = {(r.scene, r.method): r for r in rows if r.status == "ok"}
+    out = []
+    for scene in dict.fromkeys(r.scene for r in rows):
+        ours = by.get((scene, "pipeline"))
+        sgbm = [by[(scene, m)].bad["nonocc"] for m in ("sgbm", "sgbm-hh") if (scene, m) in by]
+        if ours is None or "nonocc" not in ours.bad:
+            continue
+        parts = [f"{scene}: pipeline {ours.bad['nonocc']:.2f}%"]
+        if sgbm:
+            parts.append(f"best SGBM {min(sgbm):.2f}%")
+        if scene in SGM_PUBLISHED:
+            parts.append(f"published SGM {SGM_PUBLISHED[scene]:.2f}%")
+        out.append(", ".join(parts))
+    return ["", "non-occluded bad pixels > 1 px:", *("  " + line for line in out)] if out else []
