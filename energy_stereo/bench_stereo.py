@@ -124,7 +124,7 @@ def our_sgm(left: np.ndarray, right: np.ndarray, max_disparity: int, *, paths: i
     from .energy import Problem
     from .stereo import sgm_penalties
 
-    volume = cost_volume(left, right, dmax=max_disparity, metric="census", dtype=np.float32)
+    volume = cost_volume(left, right, dmax=max_disparity, metric="census")  # int32: int16 paths
     problem = Problem(volume, sgm_penalties(max_disparity + 1, 10, 120), 1)
     return sgm_labels(problem, paths).astype(np.float64)
 
@@ -165,20 +165,21 @@ def _runner(method: str) -> Callable[[np.ndarray, np.ndarray, int], np.ndarray]:
     raise InputError(f"unknown stereo method {method!r}; valid: {', '.join(STEREO_METHODS)}")
 
 
-def _half(scene_left: np.ndarray, scene_right: np.ndarray, gt: np.ndarray, masks: dict[str, np.ndarray]):
-    """A pair at half resolution (area averaging), with ground truth and masks to match."""
+def _scaled(left: np.ndarray, right: np.ndarray, gt: np.ndarray, masks: dict[str, np.ndarray], factor: float):
+    """The pair resized by ``factor`` (area averaging down, cubic up), with ground truth in
+    the new pixels (disparities times ``factor``) and masks to match."""
     import cv2
 
     height, width = gt.shape
-    size = (width // 2, height // 2)
-    left = cv2.resize(scene_left, size, interpolation=cv2.INTER_AREA)
-    right = cv2.resize(scene_right, size, interpolation=cv2.INTER_AREA)
-    half_gt = cv2.resize(gt.astype(np.float32), size, interpolation=cv2.INTER_NEAREST) / 2.0
-    half_masks = {
+    size = (round(width * factor), round(height * factor))
+    interpolation = cv2.INTER_AREA if factor < 1 else cv2.INTER_CUBIC
+    pair = [cv2.resize(im, size, interpolation=interpolation) for im in (left, right)]
+    new_gt = cv2.resize(gt.astype(np.float32), size, interpolation=cv2.INTER_NEAREST) * np.float32(factor)
+    new_masks = {
         k: cv2.resize(m.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST).astype(bool)
         for k, m in masks.items()
     }
-    return left, right, half_gt, half_masks
+    return pair[0], pair[1], new_gt, new_masks
 
 
 def _warm(methods: Sequence[str]) -> None:
@@ -201,8 +202,9 @@ def bench_stereo(
     progress: Callable[[str], None] | None = None,
 ) -> list[StereoRow]:
     """Time and score each method on each Middlebury v2 set; with ``scaling`` also on teddy at
-    half resolution and half the disparities (8x fewer pixel-labels), to show how the time
-    scales. Peers that are not installed (libsgm) get a row with status ``missing``.
+    half and at twice the resolution, disparities scaled alike (8x fewer and 8x more
+    pixel-labels), to show how the time scales (``ns_per_pixel_label``). Peers that are not
+    installed (libsgm) get a row with status ``missing``.
 
     Returns plain :class:`StereoRow` records; ``format_stereo_rows`` prints them.
     """
@@ -230,8 +232,9 @@ def bench_stereo(
         scene = load_middlebury(name, root=root)
         cases.append((name, scene.left, scene.right, scene.gt, scene.masks, MAX_DISPARITY[name]))
         if scaling and name == "teddy":
-            half = _half(scene.left, scene.right, scene.gt, scene.masks)
-            cases.append(("teddy@1/2", *half, (MAX_DISPARITY[name] + 1) // 2 - 1))
+            for label, factor in (("teddy@1/2", 0.5), ("teddy@2", 2.0)):
+                copy = _scaled(scene.left, scene.right, scene.gt, scene.masks, factor)
+                cases.append((label, *copy, round((MAX_DISPARITY[name] + 1) * factor) - 1))
     rows: list[StereoRow] = []
     for label, left, right, gt, masks, dmax in cases:
         seconds: dict[str, list[float]] = {m: [] for m in runnable}

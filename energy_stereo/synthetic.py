@@ -10,6 +10,11 @@ disparity) layer wins. So ground truth is exact, in both views, and so are the o
   random-dot texture (Julesz's stimulus): every visible pixel matches exactly.
 * :func:`planar_scene`: slanted textured planes with sub-pixel disparities and a smooth colour
   texture, closer to real images.
+
+For the reconstruction pipeline there is also a pinhole renderer of textured 3-D rectangles
+(:class:`Rect3D`, :func:`render_view`): a chessboard (:func:`chessboard_rect`) seen by a rig of
+two cameras with known intrinsics and pose, so calibration, rectification and depth can be
+checked against the truth.
 """
 
 from __future__ import annotations
@@ -22,7 +27,18 @@ from scipy import ndimage
 from .data import Scene, compute_masks
 from .errors import InputError
 
-__all__ = ["Layer", "planar_scene", "random_dot_stereogram", "render_scene"]
+__all__ = [
+    "Layer",
+    "Rect3D",
+    "chessboard_rect",
+    "circle_grid_rect",
+    "look_rotation",
+    "planar_scene",
+    "random_dot_stereogram",
+    "render_scene",
+    "render_view",
+    "textured_rect",
+]
 
 
 @dataclass(frozen=True)
@@ -238,3 +254,157 @@ def planar_scene(
     for i, support in enumerate(_shapes(rng, height, width, n_shapes)):
         layers.append(Layer(support, plane(levels[i], levels[i + 1]), texture()))
     return render_scene(layers, shape, name=f"planes-{seed}", order=3, margin=margin, n_labels=n_labels)
+
+
+# --- 3-D rendering for the reconstruction pipeline ------------------------------------------
+@dataclass(frozen=True)
+class Rect3D:
+    """A textured rectangle in space: corner ``origin``, unit edge directions ``u`` and ``v``,
+    side lengths ``size = (along u, along v)``, and a texture image covering it (texel ``(0, 0)``
+    at the origin, columns along ``u``, rows along ``v``)."""
+
+    origin: tuple[float, float, float]
+    u: tuple[float, float, float]
+    v: tuple[float, float, float]
+    size: tuple[float, float]
+    texture: np.ndarray
+
+
+def look_rotation(yaw: float, pitch: float, roll: float = 0.0) -> np.ndarray:
+    """Rotation matrix ``R_y(yaw) R_x(pitch) R_z(roll)`` (angles in degrees)."""
+    a, b, c = np.radians([yaw, pitch, roll])
+    ry = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    rx = np.array([[1, 0, 0], [0, np.cos(b), -np.sin(b)], [0, np.sin(b), np.cos(b)]])
+    rz = np.array([[np.cos(c), -np.sin(c), 0], [np.sin(c), np.cos(c), 0], [0, 0, 1]])
+    return ry @ rx @ rz
+
+
+def chessboard_rect(
+    pattern: tuple[int, int],
+    square: float,
+    rotation: np.ndarray,
+    centre: tuple[float, float, float],
+    *,
+    texels: int = 24,
+) -> tuple[Rect3D, np.ndarray]:
+    """A chessboard of ``pattern = (columns, rows)`` inner corners and ``square``-sized squares,
+    with a white margin of one square, centred at ``centre`` with orientation ``rotation``.
+
+    Returns the rectangle and the world positions of its inner corners (``(N, 3)``, row-major
+    like OpenCV's detector: along the columns first)."""
+    cols, rows = pattern
+    n_u, n_v = cols + 3, rows + 3  # squares plus a one-square margin on each side
+    iu, iv = np.meshgrid(np.arange(n_u * texels), np.arange(n_v * texels))
+    su, sv = iu // texels, iv // texels
+    inside = (su >= 1) & (su <= cols + 1) & (sv >= 1) & (sv <= rows + 1)
+    dark = inside & ((su + sv) % 2 == 0)
+    texture = np.where(dark, 20.0, 235.0)[..., None]
+    u_axis, v_axis = rotation[:, 0], rotation[:, 1]
+    width, height = n_u * square, n_v * square
+    origin = np.asarray(centre, float) - 0.5 * width * u_axis - 0.5 * height * v_axis
+    rect = Rect3D(tuple(origin), tuple(u_axis), tuple(v_axis), (width, height), texture)
+    gu, gv = np.meshgrid(np.arange(2, cols + 2), np.arange(2, rows + 2))
+    corners = origin + (gu.reshape(-1, 1) * u_axis + gv.reshape(-1, 1) * v_axis) * square
+    return rect, corners
+
+
+def circle_grid_rect(
+    pattern: tuple[int, int],
+    spacing: float,
+    rotation: np.ndarray,
+    centre: tuple[float, float, float],
+    *,
+    texels: int = 24,
+) -> tuple[Rect3D, np.ndarray]:
+    """A symmetric grid of ``pattern = (columns, rows)`` dark circles (diameter ``spacing / 2``)
+    on white, ``spacing`` apart, with a one-spacing margin; returns the rectangle and the world
+    positions of the circle centres (row-major)."""
+    cols, rows = pattern
+    n_u, n_v = cols + 1, rows + 1
+    iu, iv = np.meshgrid(np.arange(n_u * texels) + 0.5, np.arange(n_v * texels) + 0.5)
+    fu, fv = iu / texels, iv / texels  # in spacing units; centres at 1 .. cols
+    du, dv = fu - np.clip(np.rint(fu), 1, cols), fv - np.clip(np.rint(fv), 1, rows)
+    texture = np.where(du * du + dv * dv <= 0.25**2, 20.0, 235.0)[..., None]
+    u_axis, v_axis = rotation[:, 0], rotation[:, 1]
+    width, height = n_u * spacing, n_v * spacing
+    origin = np.asarray(centre, float) - 0.5 * width * u_axis - 0.5 * height * v_axis
+    rect = Rect3D(tuple(origin), tuple(u_axis), tuple(v_axis), (width, height), texture)
+    gu, gv = np.meshgrid(np.arange(1, cols + 1), np.arange(1, rows + 1))
+    centres = origin + (gu.reshape(-1, 1) * u_axis + gv.reshape(-1, 1) * v_axis) * spacing
+    return rect, centres
+
+
+def textured_rect(
+    rotation: np.ndarray,
+    centre: tuple[float, float, float],
+    size: tuple[float, float],
+    *,
+    texels_per_unit: float = 400.0,
+    seed: int = 0,
+) -> Rect3D:
+    """A rectangle of ``size`` with a random band-limited colour texture (for depth tests)."""
+    rng = np.random.default_rng(seed)
+    shape = (max(8, round(size[1] * texels_per_unit)), max(8, round(size[0] * texels_per_unit)))
+    texture = _smooth_texture(rng, shape[0], shape[1], 3)
+    u_axis, v_axis = rotation[:, 0], rotation[:, 1]
+    origin = np.asarray(centre, float) - 0.5 * size[0] * u_axis - 0.5 * size[1] * v_axis
+    return Rect3D(tuple(origin), tuple(u_axis), tuple(v_axis), (float(size[0]), float(size[1])), texture)
+
+
+def render_view(
+    K: np.ndarray,
+    R: np.ndarray,
+    t: np.ndarray,
+    image_size: tuple[int, int],
+    rects: list[Rect3D],
+    *,
+    background: float = 128.0,
+    supersample: int = 2,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Render ``rects`` with a pinhole camera ``x = K (R X + t)`` (no distortion).
+
+    Each pixel averages ``supersample^2`` rays (anti-aliasing); the nearest rectangle hit wins.
+    Returns the uint8 image (grey if every texture is grey, else RGB) and the depth map (the
+    camera-frame ``z`` of the pixel centre's ray, ``inf`` where no rectangle is hit).
+    """
+    width, height = image_size
+    K, R, t = (np.asarray(a, dtype=np.float64) for a in (K, R, t))
+    centre = -R.T @ t.ravel()
+    channels = max(r.texture.shape[2] for r in rects)
+    k_inv = np.linalg.inv(K)
+    offsets = (np.arange(supersample) + 0.5) / supersample - 0.5
+    acc = np.zeros((height, width, channels))
+    depth = np.full((height, width), np.inf)
+    ys, xs = np.mgrid[0:height, 0:width].astype(np.float64)
+    for oy in [*offsets, None]:
+        for ox in offsets if oy is not None else [0.0]:
+            dy = 0.0 if oy is None else oy
+            pix = np.stack([xs + ox, ys + dy, np.ones_like(xs)], axis=-1)
+            rays = pix @ (R.T @ k_inv).T  # world directions, z_cam = 1 per unit ray
+            best = np.full((height, width), np.inf)
+            colour = np.full((height, width, channels), background)
+            for rect in rects:
+                o, u, v = (np.asarray(a, dtype=np.float64) for a in (rect.origin, rect.u, rect.v))
+                normal = np.cross(u, v)
+                denom = rays @ normal
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    s = ((o - centre) @ normal) / denom
+                hit = centre + s[..., None] * rays
+                a = (hit - o) @ u
+                b = (hit - o) @ v
+                ok = (s > 0) & (a >= 0) & (a < rect.size[0]) & (b >= 0) & (b < rect.size[1]) & (s < best)
+                if not ok.any():
+                    continue
+                th, tw = rect.texture.shape[:2]
+                rows = b[ok] / rect.size[1] * th - 0.5
+                cols = a[ok] / rect.size[0] * tw - 0.5
+                for c in range(channels):
+                    plane = rect.texture[..., min(c, rect.texture.shape[2] - 1)]
+                    colour[..., c][ok] = ndimage.map_coordinates(plane, [rows, cols], order=1, mode="nearest")
+                best = np.where(ok, s, best)
+            if oy is None:
+                depth = best  # ray with z_cam = 1: the parameter s is the depth
+            else:
+                acc += colour
+    image = np.clip(np.rint(acc / supersample**2), 0, 255).astype(np.uint8)
+    return (image[..., 0] if channels == 1 else image), depth

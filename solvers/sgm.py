@@ -53,33 +53,51 @@ def _step_costs(problem: Problem, dy: int, dx: int) -> np.ndarray:
     return out
 
 
+def _working_type(problem: Problem, paths: int, reach: int, cap: float) -> type:
+    """int16 where the problem is integer, V is flat beyond a reach of 0 or 1 (Potts, SGM's
+    P1/P2) and every value of the recursion and of the total fits (exact, and twice the SIMD
+    lanes of float32); float32 otherwise."""
+    if not (problem.is_integer and 0 <= reach <= 1):
+        return np.float32
+    unary = problem.unary
+    largest_cost = max(abs(int(unary.max(initial=0))), abs(int(unary.min(initial=0))))
+    largest_step = int(problem.lam) * max([1, *(int(np.abs(w).max(initial=0)) for w in problem.weights)])
+    path_bound = largest_cost + 2 * largest_step * int(cap)
+    return np.int16 if paths * path_bound < np.iinfo(np.int16).max else np.float32
+
+
 def aggregate(problem: Problem, paths: int = 8, *, winners: np.ndarray | None = None) -> np.ndarray:
-    """The SGM volume ``S(p, d) = sum_r L_r(p, d)`` (float32, shape ``(H, W, L)``).
+    """The SGM volume ``S(p, d) = sum_r L_r(p, d)``, shape ``(H, W, L)``.
 
     ``L_r(p, d) = C(p, d) + min_d' (L_r(p - r, d') + c_p V(d', d)) - min_k L_r(p - r, k)`` along
     each path ``r``, with ``C`` the problem's data costs, ``V`` its pairwise term and ``c_p =
     lambda w`` the step's weight: with ``V(1) = P1`` and ``V(d) = P2`` beyond, Hirschmüller's
     recursion; any V family works (O(L) per step for the distance-based ones).
+
+    The volume is int16 for integer Potts / P1-P2 problems whose sums fit (exact), float32
+    otherwise. ``winners`` (int64, ``(H, W)``), if given, receives ``argmin_d S``.
     """
     if paths not in (4, 8, 16):
         raise OptionError(f"paths must be 4, 8 or 16, got {paths!r}")
     if not problem.is_grid:
         raise OptionError("semi-global matching needs a grid problem")
     kind, trunc, table = kernel_args(problem)
-    table = np.ascontiguousarray(table, dtype=np.float32)
     reach = window_reach(problem)
-    cap = np.float32(1.0 if problem.smoothness.kind == "potts" else table.max())
-    cost = np.ascontiguousarray(problem.unary, dtype=np.float32)
+    cap = 1.0 if problem.smoothness.kind == "potts" else float(np.max(table))
+    work = _working_type(problem, paths, reach, cap)
+    table = np.ascontiguousarray(table, dtype=work)
+    cost = np.ascontiguousarray(problem.unary, dtype=work)
     total = np.empty_like(cost)
-    args = (kind, np.float32(trunc), table, reach, cap)
+    args = (kind, np.float32(trunc), table, reach, work(cap))
     # 1. the horizontal paths, rows in parallel; they initialise the total
-    _horizontal(cost, _step_costs(problem, 0, 1), _step_costs(problem, 0, -1), *args, total)
+    right, left = (_step_costs(problem, 0, dx).astype(work, copy=False) for dx in (1, -1))
+    _horizontal(cost, right, left, *args, total)
     # 2. every downward path in one sweep over the rows, then every upward one; the last
     #    sweep completes each pixel's total and can take its winner there and then
     none = np.empty((0, 0), dtype=np.int64)
     for sign in (1, -1):
         dirs = np.array([d for d in PATHS[:paths] if d[0] * sign > 0], dtype=np.int64)
-        steps = np.stack([_step_costs(problem, int(dy), int(dx)) for dy, dx in dirs])
+        steps = np.stack([_step_costs(problem, int(dy), int(dx)) for dy, dx in dirs]).astype(work, copy=False)
         _vertical(cost, dirs, steps, *args, total, winners if sign < 0 and winners is not None else none)
     return total
 
@@ -140,9 +158,9 @@ def _horizontal(cost, step_right, step_left, kind, trunc, table, reach, cap, tot
     height, width, n = cost.shape
     args = (kind, trunc, table, reach, cap)
     for y in nb.prange(height):
-        a = np.empty(n, dtype=np.float32)
-        b = np.empty(n, dtype=np.float32)
-        out = np.empty(n, dtype=np.float32)
+        a = np.empty(n, dtype=cost.dtype)
+        b = np.empty(n, dtype=cost.dtype)
+        out = np.empty(n, dtype=cost.dtype)
         v = np.empty(n, dtype=np.int64)
         z = np.empty(n + 1)
         row, acc = cost[y], total[y]
@@ -170,8 +188,8 @@ def _vertical(cost, dirs, steps, kind, trunc, table, reach, cap, total, winners)
     a row run in parallel. A non-empty ``winners`` (H, W) receives ``argmin_d total``."""
     height, width, n = cost.shape
     n_paths = dirs.shape[0]
-    ring = np.empty((n_paths, 3, width, n), dtype=np.float32)
-    low = np.empty((n_paths, 3, width), dtype=np.float32)
+    ring = np.empty((n_paths, 3, width, n), dtype=cost.dtype)
+    low = np.empty((n_paths, 3, width), dtype=cost.dtype)
     down = dirs[0, 0] > 0
     args = (kind, trunc, table, reach, cap)
     n_chunks = 16
@@ -179,7 +197,7 @@ def _vertical(cost, dirs, steps, kind, trunc, table, reach, cap, total, winners)
         y = s if down else height - 1 - s
         slot = s % 3
         for chunk in nb.prange(n_chunks):
-            out = np.empty(n, dtype=np.float32)
+            out = np.empty(n, dtype=cost.dtype)
             v = np.empty(n, dtype=np.int64)
             z = np.empty(n + 1)
             for x in range(chunk * width // n_chunks, (chunk + 1) * width // n_chunks):

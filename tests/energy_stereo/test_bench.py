@@ -58,7 +58,7 @@ def test_bench_stereo(data_root, tmp_path, capsys):
     table = capsys.readouterr().out
     assert "sgbm-hh" in table and "pipeline" in table and "published SGM" in table
     rows = {(r["scene"], r["method"]): r for r in json.loads(out.read_text())["rows"]}
-    assert {s for s, _ in rows} == {"tsukuba", "teddy", "teddy@1/2"}
+    assert {s for s, _ in rows} == {"tsukuba", "teddy", "teddy@1/2", "teddy@2"}
     for scene in ("tsukuba", "teddy"):
         ours = rows[(scene, "pipeline")]
         assert ours["bad"]["nonocc"] < min(rows[(scene, m)]["bad"]["nonocc"] for m in ("sgbm", "sgbm-hh"))
@@ -66,5 +66,6 @@ def test_bench_stereo(data_root, tmp_path, capsys):
         assert sgm["ratio_sgbm_hh"] == pytest.approx(sgm["seconds"] / rows[(scene, "sgbm-hh")]["seconds"])
         assert sgm["invalid"] == 0 and sgm["ns_per_pixel_label"] > 0
     assert rows[("teddy@1/2", "sgm")]["pixels"] * 4 <= rows[("teddy", "sgm")]["pixels"] * 1.01
+    assert rows[("teddy@2", "sgm")]["labels"] == 120
     if ("teddy", "libsgm") in rows and rows[("teddy", "libsgm")]["status"] == "ok":
         assert rows[("teddy", "libsgm")]["bad"] == rows[("teddy", "sgm")]["bad"]  # the same volume

@@ -1,0 +1,234 @@
+"""The reconstruction commands of the CLI: ``calibrate``, ``rectify``, ``depth``, ``reconstruct``.
+
+Each command computes everything first and writes its files last, each atomically, so bad
+input leaves no partial output.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+
+def _images(patterns: list[str], what: str) -> list[Path]:
+    """Paths from names or (quoted) glob patterns, in sorted order per pattern."""
+    paths: list[Path] = []
+    for pattern in patterns:
+        matches = sorted(glob.glob(pattern)) if any(c in pattern for c in "*?[") else [pattern]
+        if not matches:
+            raise InputError(f"{what}: no file matches {pattern!r}")
+        paths.extend(Path(m) for m in matches)
+    return paths
+
+
+def _pattern(text: str) -> tuple[int, int]:
+    try:
+        cols, rows = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--pattern takes COLUMNSxROWS of inner corners (e.g. 9x6), got {text!r}") from None
+    return cols, rows
+
+
+def _folder(path: str) -> Path:
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out} exists and is not a folder")
+    if not out.parent.is_dir():
+        raise InputError(f"cannot create {out}: folder {out.parent} does not exist")
+    return out
+
+
+def _check_suffix(path: Path, suffixes: tuple[str, ...], what: str) -> None:
+    if path.suffix.lower() not in suffixes:
+        raise InputError(f"{what} {path} must end in {', '.join(suffixes)}")
+    if not (path.parent if str(path.parent) else Path(".")).is_dir():
+        raise InputError(f"cannot write {path}: folder {path.parent} does not exist")
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from .geometry import calibrate_stereo, rectify
+    from .io import read_image
+
+    out = Path(args.output)
+    _check_suffix(out, (".json",), "calibration file")
+    lefts, rights = _images(args.left, "--left"), _images(args.right, "--right")
+    if len(lefts) != len(rights):
+        raise InputError(f"{len(lefts)} left images but {len(rights)} right images; give them in pairs")
+    pairs = [(read_image(a), read_image(b)) for a, b in zip(lefts, rights)]
+    calibration = calibrate_stereo(
+        pairs, _pattern(args.pattern), args.square, board=args.board, distortion=not args.no_distortion
+    )
+    calibration = rectify(calibration, alpha=args.alpha)
+    calibration.info["left"] = [str(p) for p in lefts]
+    calibration.info["right"] = [str(p) for p in rights]
+    calibration.save(out)
+    rect = calibration.rectification
+    skipped = calibration.info["skipped"]
+    print(
+        f"calibrated from {calibration.n_views} of {len(pairs)} views"
+        + (f" (board not found in views {', '.join(map(str, skipped))})" if skipped else "")
+    )
+    print(
+        f"RMS reprojection error {calibration.rms:.3f} px; fx {calibration.K1[0, 0]:.2f} / "
+        f"{calibration.K2[0, 0]:.2f} px; baseline {calibration.baseline:.5g} (square units); "
+        f"rectified f {rect.focal:.2f} px"
+    )
+    print(f"wrote {out}")
+    return 0
+
+
+def _rectified(calibration_path: str, left_path: str, right_path: str):
+    from .geometry import Calibration, rectify, rectify_pair
+    from .io import read_image
+
+    calibration = Calibration.load(calibration_path)
+    if calibration.rectification is None:
+        calibration = rectify(calibration)
+    left, right = read_image(left_path), read_image(right_path)
+    if left.shape != right.shape:
+        raise InputError(f"left {left.shape} and right {right.shape} images differ in size")
+    # a Middlebury calib.txt describes a pair that is rectified already
+    pair = (left, right) if calibration.info.get("rectified") else rectify_pair(calibration, left, right)
+    return calibration, pair
+
+
+def _geometry_record(calibration) -> dict:
+    rect = calibration.rectification
+    return {**rect.to_dict(), "focal": rect.focal, "baseline": rect.baseline, "doffs": calibration.doffs}
+
+
+def cmd_rectify(args: argparse.Namespace) -> int:
+    from .io import atomic_write_bytes, write_image
+
+    out = _folder(args.output)
+    calibration, (left, right) = _rectified(args.calibration, args.left, args.right)
+    out.mkdir(exist_ok=True)
+    write_image(out / "left.png", left)
+    write_image(out / "right.png", right)
+    atomic_write_bytes(
+        out / "rectification.json", json.dumps(_geometry_record(calibration), indent=2).encode()
+    )
+    print(f"wrote {out / 'left.png'}, {out / 'right.png'} and {out / 'rectification.json'} (P1, P2, Q)")
+    return 0
+
+
+def _write_depth(out: Path, depth: np.ndarray, disparity: np.ndarray, calibration, image, ply: Path | None):
+    from .geometry import depth_picture, point_cloud, write_ply
+    from .io import write_disparity, write_image
+
+    picture = depth_picture(depth)
+    cloud = point_cloud(disparity, calibration, image) if ply is not None else None
+    write_disparity(out, depth.astype(np.float32))
+    write_image(out.with_name(out.stem + "-vis.png"), picture)
+    if cloud is not None:
+        write_ply(ply, *cloud)
+
+
+def cmd_depth(args: argparse.Namespace) -> int:
+    from .geometry import Calibration, depth_from_disparity, rectify
+    from .io import read_disparity, read_image
+
+    out = Path(args.output)
+    _check_suffix(out, (".pfm",), "depth map")
+    ply = Path(args.ply) if args.ply else None
+    if ply is not None:
+        _check_suffix(ply, (".ply",), "point cloud")
+    calibration = Calibration.load(args.calib)
+    if calibration.rectification is None:
+        calibration = rectify(calibration)
+    disparity = read_disparity(args.disparity, scale=args.disp_scale)
+    image = read_image(args.image) if args.image else None
+    depth = depth_from_disparity(disparity, calibration)
+    _write_depth(out, depth, disparity, calibration, image, ply)
+    valid = np.isfinite(depth)
+    span = f"{depth[valid].min():.4g} .. {depth[valid].max():.4g}" if valid.any() else "none"
+    print(f"depth of {valid.mean():.1%} of the pixels, range {span} (baseline units)")
+    print(f"wrote {out} (inf = invalid)" + (f" and {ply}" if ply else ""))
+    return 0
+
+
+def cmd_reconstruct(args: argparse.Namespace) -> int:
+    from .geometry import depth_from_disparity
+    from .io import write_disparity, write_image
+    from .stereo import compute_disparity
+
+    out = _folder(args.output)
+    calibration, (left, right) = _rectified(args.calibration, args.left, args.right)
+    ndisp = calibration.info.get("ndisp")
+    dmax = args.max_disparity if args.max_disparity is not None else None if ndisp is None else int(ndisp) - 1
+    if dmax is None:
+        raise InputError("give --max-disparity (the calibration does not say ndisp)")
+    disparity = compute_disparity(left, right, max_disparity=dmax, refine=True)
+    depth = depth_from_disparity(disparity, calibration)
+    out.mkdir(exist_ok=True)
+    write_image(out / "left.png", left)
+    write_image(out / "right.png", right)
+    write_disparity(out / "disparity.pfm", disparity)
+    _write_depth(out / "depth.pfm", depth, disparity, calibration, left, out / "cloud.ply")
+    print(f"wrote {out}/: left.png right.png (rectified), disparity.pfm, depth.pfm, depth-vis.png, cloud.ply")
+    return 0
+
+
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    """Add the reconstruction commands to the CLI's sub-parsers."""
+    p = sub.add_parser(
+        "calibrate",
+        help="stereo calibration from chessboard (or circle-grid) image pairs",
+        description="Calibrate a stereo rig from views of a planar board seen by both cameras; saves "
+        "intrinsics, distortion, R, T, the reprojection error and the rectification as JSON.",
+    )
+    p.add_argument("--left", nargs="+", required=True, help="left images (names or a quoted glob)")
+    p.add_argument("--right", nargs="+", required=True, help="right images, in the same order")
+    p.add_argument("--pattern", required=True, help="inner corners COLUMNSxROWS, e.g. 9x6")
+    p.add_argument("--square", type=float, required=True, help="square size, e.g. 0.025 (metres)")
+    p.add_argument("--board", default="chessboard", choices=["chessboard", "circles"])
+    p.add_argument("--no-distortion", action="store_true", help="fit a distortion-free pinhole model")
+    p.add_argument(
+        "--alpha", type=float, default=0.0, help="rectification: 0 crops to valid pixels, 1 keeps all"
+    )
+    p.add_argument("-o", "--output", required=True, help="calibration file (.json)")
+    p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser(
+        "rectify",
+        help="rectify a pair with a calibration",
+        description="Warp a pair into rectified views; writes left.png, right.png and rectification.json.",
+    )
+    p.add_argument("calibration", help="calibration .json (from calibrate) or a Middlebury calib.txt")
+    p.add_argument("left")
+    p.add_argument("right")
+    p.add_argument("-o", "--output", required=True, help="output folder")
+    p.set_defaults(func=cmd_rectify)
+
+    p = sub.add_parser(
+        "depth",
+        help="depth (and a point cloud) from a rectified disparity map",
+        description="Depth z = f B / (d + doffs) from a disparity map; inf where invalid.",
+    )
+    p.add_argument("disparity", help="disparity map (.pfm, or an integer image with --disp-scale)")
+    p.add_argument("--calib", required=True, help="calibration .json or Middlebury calib.txt")
+    p.add_argument("--disp-scale", type=float, help="stored = disparity x scale, for integer images")
+    p.add_argument(
+        "-o", "--output", required=True, help="depth map (.pfm); a picture OUTPUT-vis.png beside it"
+    )
+    p.add_argument("--ply", help="also write a point cloud (.ply)")
+    p.add_argument("--image", help="left image for the point colours")
+    p.set_defaults(func=cmd_depth)
+
+    p = sub.add_parser(
+        "reconstruct",
+        help="rectify, compute disparity and depth, write a point cloud",
+        description="Chain rectify, the default stereo pipeline (sub-pixel) and depth for one pair.",
+    )
+    p.add_argument("calibration", help="calibration .json or Middlebury calib.txt")
+    p.add_argument("left")
+    p.add_argument("right")
+    p.add_argument("--max-disparity", type=int, help="largest disparity (default: ndisp of a calib.txt)")
+    p.add_argument("-o", "--output", required=True, help="output folder")
+    p.set_defaults(func=cmd_reconstruct)

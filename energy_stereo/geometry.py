@@ -1,0 +1,558 @@
+"""The reconstruction pipeline: calibrate, rectify, compute disparity, estimate depth.
+
+OpenCV does the geometry (it is the field's standard); the disparity comes from our solvers.
+Conventions: the left camera is the world frame, ``T`` is the position of the world origin in
+the right camera's frame (``x_right = R x_left + T``, so a rig with the right camera ``B`` metres
+to the right has ``T = (-B, 0, 0)``), lengths are in the unit of the board's squares (metres by
+convention), and a disparity ``d`` of a rectified pair gives the depth ``z = f B / (d + doffs)``
+(``doffs`` is the difference of the principal points, zero after OpenCV rectification and given
+by Middlebury 2014's ``calib.txt``).
+
+References
+----------
+Z. Zhang, "A flexible new technique for camera calibration", IEEE TPAMI 22(11), 2000.
+R. Hartley and A. Zisserman, *Multiple View Geometry in Computer Vision*, 2nd ed., 2004 (Ch. 9
+and 11: epipolar geometry and rectification).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = [
+    "Calibration",
+    "Rectification",
+    "calibrate_stereo",
+    "depth_from_disparity",
+    "depth_picture",
+    "find_board",
+    "middlebury_calibration",
+    "point_cloud",
+    "rectify",
+    "rectify_pair",
+    "write_ply",
+]
+
+#: Fewest board views that calibrate_stereo accepts (Zhang's method needs three planes for
+#: a full pinhole model; more give a far better conditioned estimate).
+MIN_VIEWS = 3
+
+
+def _matrix(value: Any, shape: tuple[int, ...], name: str, source: str) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{source}: {name} is not a numeric array") from None
+    if array.shape != shape:
+        raise InputError(f"{source}: {name} must have shape {shape}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise InputError(f"{source}: {name} has NaN or inf values")
+    return array
+
+
+@dataclass
+class Rectification:
+    """Rectifying rotations ``R1, R2``, projections ``P1, P2`` and the reprojection matrix ``Q``
+    of a calibrated rig (OpenCV's ``stereoRectify``), for images of ``image_size = (w, h)``."""
+
+    R1: np.ndarray
+    R2: np.ndarray
+    P1: np.ndarray
+    P2: np.ndarray
+    Q: np.ndarray
+    image_size: tuple[int, int]
+
+    @property
+    def focal(self) -> float:
+        """Focal length of the rectified views, in pixels."""
+        return float(self.P1[0, 0])
+
+    @property
+    def baseline(self) -> float:
+        """Distance between the rectified camera centres (``-P2[0, 3] / P2[0, 0]``)."""
+        return float(-self.P2[0, 3] / self.P2[0, 0])
+
+    @property
+    def doffs(self) -> float:
+        """Difference of the rectified principal points ``cx2 - cx1`` (0 unless asked otherwise)."""
+        return float(self.P2[0, 2] - self.P1[0, 2])
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "R1": self.R1.tolist(),
+            "R2": self.R2.tolist(),
+            "P1": self.P1.tolist(),
+            "P2": self.P2.tolist(),
+            "Q": self.Q.tolist(),
+            "image_size": list(self.image_size),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "rectification") -> Rectification:
+        try:
+            size = tuple(int(v) for v in data["image_size"])
+            return cls(
+                _matrix(data["R1"], (3, 3), "R1", source),
+                _matrix(data["R2"], (3, 3), "R2", source),
+                _matrix(data["P1"], (3, 4), "P1", source),
+                _matrix(data["P2"], (3, 4), "P2", source),
+                _matrix(data["Q"], (4, 4), "Q", source),
+                (size[0], size[1]),
+            )
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise InputError(f"{source}: rectification is incomplete or malformed ({exc})") from None
+
+
+@dataclass
+class Calibration:
+    """A calibrated stereo rig: intrinsics ``K1, K2``, distortion ``D1, D2`` (OpenCV's
+    ``k1 k2 p1 p2 k3``), the right camera's pose ``R, T`` relative to the left, the image size
+    ``(w, h)``, the RMS reprojection error in pixels, and optionally the rectification.
+
+    ``save``/``load`` write and read a readable JSON file (atomically; a file that does not
+    parse gives an :class:`~energy_stereo.InputError` naming the problem).
+    """
+
+    K1: np.ndarray
+    D1: np.ndarray
+    K2: np.ndarray
+    D2: np.ndarray
+    R: np.ndarray
+    T: np.ndarray
+    image_size: tuple[int, int]
+    rms: float | None = None
+    n_views: int = 0
+    rectification: Rectification | None = None
+    doffs: float = 0.0
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def baseline(self) -> float:
+        """Distance between the camera centres, ``|T|``."""
+        return float(np.linalg.norm(self.T))
+
+    @property
+    def focal(self) -> float:
+        """Left focal length ``fx`` in pixels."""
+        return float(self.K1[0, 0])
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "format": "energy-stereo calibration 1",
+            "image_size": list(self.image_size),
+            "K1": self.K1.tolist(),
+            "D1": self.D1.ravel().tolist(),
+            "K2": self.K2.tolist(),
+            "D2": self.D2.ravel().tolist(),
+            "R": self.R.tolist(),
+            "T": self.T.ravel().tolist(),
+            "rms": self.rms,
+            "n_views": self.n_views,
+            "baseline": self.baseline,
+            "doffs": self.doffs,
+            "rectification": None if self.rectification is None else self.rectification.to_dict(),
+            "info": self.info,
+        }
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "calibration") -> Calibration:
+        if not isinstance(data, dict):
+            raise InputError(f"{source}: a calibration is a JSON object, got {type(data).__name__}")
+        missing = [k for k in ("image_size", "K1", "D1", "K2", "D2", "R", "T") if k not in data]
+        if missing:
+            raise InputError(f"{source}: missing {', '.join(missing)}")
+        try:
+            size = tuple(int(v) for v in data["image_size"])
+        except (TypeError, ValueError):
+            raise InputError(f"{source}: image_size must be [width, height]") from None
+        if len(size) != 2 or min(size) < 1:
+            raise InputError(f"{source}: image_size must be [width, height], got {data['image_size']}")
+        d1 = np.asarray(data["D1"], dtype=np.float64).ravel()
+        d2 = np.asarray(data["D2"], dtype=np.float64).ravel()
+        for name, d in (("D1", d1), ("D2", d2)):
+            if d.size not in (4, 5, 8, 12, 14) or not np.all(np.isfinite(d)):
+                raise InputError(f"{source}: {name} must hold 4, 5, 8, 12 or 14 finite coefficients")
+        rect = data.get("rectification")
+        return cls(
+            K1=_matrix(data["K1"], (3, 3), "K1", source),
+            D1=d1,
+            K2=_matrix(data["K2"], (3, 3), "K2", source),
+            D2=d2,
+            R=_matrix(data["R"], (3, 3), "R", source),
+            T=_matrix(np.ravel(data["T"]), (3,), "T", source),
+            image_size=(size[0], size[1]),
+            rms=None if data.get("rms") is None else float(data["rms"]),
+            n_views=int(data.get("n_views", 0)),
+            rectification=None if rect is None else Rectification.from_dict(rect, source),
+            doffs=float(data.get("doffs", 0.0)),
+            info=dict(data.get("info") or {}),
+        )
+
+    def save(self, path: Path | str) -> None:
+        """Write the calibration as JSON (atomically: an existing file survives a failure)."""
+        from .io import atomic_write_bytes
+
+        path = Path(path)
+        if path.suffix.lower() != ".json":
+            raise InputError(f"calibration file {path} must end in .json")
+        atomic_write_bytes(path, json.dumps(self.to_dict(), indent=2).encode())
+
+    @classmethod
+    def load(cls, path: Path | str) -> Calibration:
+        """Read a calibration written by :meth:`save`, or a Middlebury 2014 ``calib.txt``."""
+        path = Path(path)
+        if not path.is_file():
+            raise InputError(f"calibration file {path}: no such file")
+        if path.suffix.lower() == ".txt":
+            return middlebury_calibration(path)
+        try:
+            data = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise InputError(f"{path}: not a calibration file (JSON error: {exc})") from None
+        return cls.from_dict(data, str(path))
+
+
+def middlebury_calibration(path: Path | str, *, unit: float = 1e-3) -> Calibration:
+    """A :class:`Calibration` from a Middlebury 2014 ``calib.txt`` (``cam0``, ``cam1``,
+    ``doffs``, ``baseline`` in mm, ``width``, ``height``, ``ndisp``).
+
+    The pair is already rectified, so the rectification is the identity with ``P1 = [K1 | 0]``,
+    ``P2 = [K2 | -f B]``; ``doffs`` is kept, so :func:`depth_from_disparity` gives
+    ``z = f B / (d + doffs)``. ``unit`` converts the baseline (mm) to the calibration's unit
+    (default metres).
+    """
+    from .data import parse_calib
+
+    calib = parse_calib(path)
+    missing = [k for k in ("cam0", "cam1", "baseline", "doffs") if k not in calib]
+    if missing:
+        raise InputError(f"{path}: calib.txt lacks {', '.join(missing)}")
+    k1 = _matrix(calib["cam0"], (3, 3), "cam0", str(path))
+    k2 = _matrix(calib["cam1"], (3, 3), "cam1", str(path))
+    baseline = float(calib["baseline"]) * unit
+    if baseline <= 0:
+        raise InputError(f"{path}: baseline must be > 0, got {calib['baseline']}")
+    size = (int(calib.get("width", round(2 * k1[0, 2]))), int(calib.get("height", round(2 * k1[1, 2]))))
+    f = float(k1[0, 0])
+    p1 = np.hstack([k1, np.zeros((3, 1))])
+    p2 = np.hstack([k2, np.array([[-f * baseline], [0.0], [0.0]])])
+    q = np.array(
+        [
+            [1.0, 0.0, 0.0, -k1[0, 2]],
+            [0.0, 1.0, 0.0, -k1[1, 2]],
+            [0.0, 0.0, 0.0, f],
+            [0.0, 0.0, 1.0 / baseline, float(calib["doffs"]) / baseline],
+        ]
+    )
+    eye = np.eye(3)
+    return Calibration(
+        K1=k1,
+        D1=np.zeros(5),
+        K2=k2,
+        D2=np.zeros(5),
+        R=eye,
+        T=np.array([-baseline, 0.0, 0.0]),
+        image_size=size,
+        rectification=Rectification(eye, eye.copy(), p1, p2, q, size),
+        doffs=float(calib["doffs"]),
+        info={"source": str(path), "rectified": True, "ndisp": calib.get("ndisp"), "unit": unit},
+    )
+
+
+def _grey8(image: np.ndarray) -> np.ndarray:
+    import cv2
+
+    image = np.asarray(image)
+    if image.ndim == 3:
+        image = cv2.cvtColor(image[..., :3].astype(np.uint8), cv2.COLOR_RGB2GRAY)
+    if image.dtype != np.uint8:
+        image = np.clip(image, 0, 255).astype(np.uint8)
+    return image
+
+
+def find_board(image: np.ndarray, pattern: tuple[int, int], board: str = "chessboard") -> np.ndarray | None:
+    """The board's points in ``image`` (``(N, 2)`` float32, row-major over the pattern), or None.
+
+    ``pattern = (columns, rows)`` of inner corners (chessboard) or of circles (``circles``:
+    symmetric grid of dark circles). Chessboard corners are refined to sub-pixel accuracy.
+    """
+    import cv2
+
+    grey = _grey8(image)
+    if board == "chessboard":
+        flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        found, corners = cv2.findChessboardCorners(grey, pattern, flags=flags)
+        if not found:
+            return None
+        criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
+        corners = cv2.cornerSubPix(grey, corners, (5, 5), (-1, -1), criteria)
+    elif board == "circles":
+        found, corners = cv2.findCirclesGrid(grey, pattern, flags=cv2.CALIB_CB_SYMMETRIC_GRID)
+        if not found:
+            return None
+    else:
+        raise InputError(f"unknown board {board!r}; valid: chessboard, circles")
+    return corners.reshape(-1, 2).astype(np.float32)
+
+
+def board_points(pattern: tuple[int, int], square: float) -> np.ndarray:
+    """The board's points in its own frame (``z = 0``), row-major: ``(N, 3)`` float32."""
+    cols, rows = pattern
+    grid = np.zeros((rows * cols, 3), np.float32)
+    grid[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * square
+    return grid
+
+
+def calibrate_stereo(
+    pairs: Sequence[tuple[np.ndarray, np.ndarray]],
+    pattern: tuple[int, int],
+    square: float,
+    *,
+    board: str = "chessboard",
+    distortion: bool = True,
+) -> Calibration:
+    """Calibrate a stereo rig from views of a planar board seen by both cameras.
+
+    Each camera is calibrated alone first (Zhang's method, OpenCV ``calibrateCamera``), then
+    ``stereoCalibrate`` refines both with the relative pose ``R, T``. Views where either
+    camera misses the board are skipped (``info["skipped"]`` lists them).
+
+    Parameters
+    ----------
+    pairs : sequence of (left, right) images
+    pattern : (columns, rows)
+        Inner corners (or circles) of the board.
+    square : float
+        Side of a square (or circle spacing), in the unit of the result (metres, say).
+    distortion : bool
+        Estimate k1, k2, p1, p2 (k3 stays 0); False fixes a distortion-free pinhole model.
+
+    Raises
+    ------
+    InputError
+        Fewer than three usable views, images of different sizes, or a bad pattern.
+    """
+    import cv2
+
+    if len(pattern) != 2 or min(pattern) < 2:
+        raise InputError(f"pattern must be (columns, rows) of at least 2x2 points, got {pattern}")
+    if square <= 0:
+        raise InputError(f"square size must be > 0, got {square}")
+    if len(pairs) < MIN_VIEWS:
+        raise InputError(f"calibration needs at least {MIN_VIEWS} view pairs, got {len(pairs)}")
+    size = None
+    found_left, found_right, skipped = [], [], []
+    for i, (left, right) in enumerate(pairs):
+        left, right = np.asarray(left), np.asarray(right)
+        if left.shape[:2] != right.shape[:2]:
+            raise InputError(f"view {i}: left {left.shape[:2]} and right {right.shape[:2]} differ in size")
+        if size is None:
+            size = (left.shape[1], left.shape[0])
+        elif size != (left.shape[1], left.shape[0]):
+            raise InputError(
+                f"view {i} is {left.shape[1]}x{left.shape[0]}, earlier views {size[0]}x{size[1]}"
+            )
+        a, b = find_board(left, pattern, board), find_board(right, pattern, board)
+        if a is None or b is None:
+            skipped.append(i)
+            continue
+        found_left.append(a)
+        found_right.append(b)
+    if len(found_left) < MIN_VIEWS:
+        raise InputError(
+            f"the board ({pattern[0]}x{pattern[1]} {board}) was found in both images of only "
+            f"{len(found_left)} of {len(pairs)} views; calibration needs at least {MIN_VIEWS}"
+        )
+    objects = [board_points(pattern, square)] * len(found_left)
+    flags = 0 if distortion else (cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2)
+    flags |= cv2.CALIB_FIX_K3
+    _, k1, d1, _, _ = cv2.calibrateCamera(objects, found_left, size, None, None, flags=flags)
+    _, k2, d2, _, _ = cv2.calibrateCamera(objects, found_right, size, None, None, flags=flags)
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 200, 1e-10)
+    rms, k1, d1, k2, d2, r, t, _, _ = cv2.stereoCalibrate(
+        objects,
+        found_left,
+        found_right,
+        k1,
+        d1,
+        k2,
+        d2,
+        size,
+        criteria=criteria,
+        flags=flags | cv2.CALIB_USE_INTRINSIC_GUESS,
+    )
+    return Calibration(
+        K1=k1,
+        D1=d1.ravel(),
+        K2=k2,
+        D2=d2.ravel(),
+        R=r,
+        T=t.ravel(),
+        image_size=size,
+        rms=float(rms),
+        n_views=len(found_left),
+        info={"pattern": list(pattern), "square": square, "board": board, "skipped": skipped},
+    )
+
+
+def rectify(calibration: Calibration, *, alpha: float = 0.0) -> Calibration:
+    """The calibration with its rectification (OpenCV ``stereoRectify``, zero disparity at
+    infinity): after it, corresponding points lie on the same row. ``alpha`` 0 keeps only
+    valid pixels, 1 keeps every source pixel."""
+    import cv2
+
+    if not 0 <= alpha <= 1:
+        raise InputError(f"alpha must lie in [0, 1], got {alpha}")
+    c = calibration
+    r1, r2, p1, p2, q, _, _ = cv2.stereoRectify(
+        c.K1,
+        c.D1,
+        c.K2,
+        c.D2,
+        c.image_size,
+        c.R,
+        c.T.reshape(3, 1),
+        flags=cv2.CALIB_ZERO_DISPARITY,
+        alpha=alpha,
+    )
+    rect = Rectification(r1, r2, p1, p2, q, c.image_size)
+    return Calibration(
+        c.K1, c.D1, c.K2, c.D2, c.R, c.T, c.image_size, c.rms, c.n_views, rect, rect.doffs, dict(c.info)
+    )
+
+
+def rectify_pair(
+    calibration: Calibration, left: np.ndarray, right: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Warp a pair into the rectified views (bilinear ``remap``); the calibration is rectified
+    first if it is not yet."""
+    import cv2
+
+    left, right = np.asarray(left), np.asarray(right)
+    if left.shape != right.shape:
+        raise InputError(f"left {left.shape} and right {right.shape} images differ in size")
+    if (left.shape[1], left.shape[0]) != tuple(calibration.image_size):
+        raise InputError(
+            f"images are {left.shape[1]}x{left.shape[0]}, the calibration is for "
+            f"{calibration.image_size[0]}x{calibration.image_size[1]}"
+        )
+    c = calibration if calibration.rectification is not None else rectify(calibration)
+    rect = c.rectification
+    out = []
+    for k, d, r, p, image in ((c.K1, c.D1, rect.R1, rect.P1, left), (c.K2, c.D2, rect.R2, rect.P2, right)):
+        mx, my = cv2.initUndistortRectifyMap(k, d, r, p, c.image_size, cv2.CV_32FC1)
+        out.append(cv2.remap(image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT))
+    return out[0], out[1]
+
+
+def _rectified_geometry(calibration: Calibration) -> tuple[float, float, float, float, float]:
+    """``(f, baseline, doffs, cx, cy)`` of the rectified left view."""
+    rect = calibration.rectification
+    if rect is None:
+        raise InputError("the calibration is not rectified: run rectify first (or load a calib.txt)")
+    return rect.focal, rect.baseline, calibration.doffs, float(rect.P1[0, 2]), float(rect.P1[1, 2])
+
+
+def depth_from_disparity(
+    disparity: np.ndarray,
+    calibration: Calibration | None = None,
+    *,
+    focal: float | None = None,
+    baseline: float | None = None,
+    doffs: float | None = None,
+) -> np.ndarray:
+    """Depth ``z = f B / (d + doffs)`` of a rectified left disparity map (float64).
+
+    ``f``, ``B`` and ``doffs`` come from a rectified ``calibration`` or are given; ``inf`` where
+    the disparity is invalid (NaN/inf) or ``d + doffs <= 0`` (at or beyond infinity).
+    """
+    disparity = np.asarray(disparity, dtype=np.float64)
+    if disparity.ndim != 2:
+        raise InputError(f"a disparity map must be (H, W), got {disparity.shape}")
+    if calibration is not None:
+        f, b, off, _, _ = _rectified_geometry(calibration)
+        focal = f if focal is None else focal
+        baseline = b if baseline is None else baseline
+        doffs = off if doffs is None else doffs
+    if focal is None or baseline is None:
+        raise InputError("depth needs a calibration, or both focal and baseline")
+    if focal <= 0 or baseline <= 0:
+        raise InputError(f"focal and baseline must be > 0, got {focal} and {baseline}")
+    shifted = disparity + (doffs or 0.0)
+    valid = np.isfinite(shifted) & (shifted > 0)
+    depth = np.full(disparity.shape, np.inf)
+    depth[valid] = focal * baseline / shifted[valid]
+    return depth
+
+
+def point_cloud(
+    disparity: np.ndarray, calibration: Calibration, image: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """3-D points (``(N, 3)``, left rectified camera frame) of the valid pixels, with their
+    colours from ``image`` (``(N, 3)`` uint8) if given: ``X = (x - cx) z / f``, ``Y = (y - cy) z / f``."""
+    f, _, _, cx, cy = _rectified_geometry(calibration)
+    depth = depth_from_disparity(disparity, calibration)
+    valid = np.isfinite(depth)
+    ys, xs = np.nonzero(valid)
+    z = depth[valid]
+    points = np.column_stack([(xs - cx) * z / f, (ys - cy) * z / f, z])
+    colours = None
+    if image is not None:
+        image = np.asarray(image)
+        if image.shape[:2] != depth.shape:
+            raise InputError(f"image {image.shape[:2]} and disparity {depth.shape} differ in size")
+        rgb = np.repeat(image[..., None], 3, axis=2) if image.ndim == 2 else image[..., :3]
+        colours = np.clip(rgb[valid], 0, 255).astype(np.uint8)
+    return points, colours
+
+
+def write_ply(path: Path | str, points: np.ndarray, colours: np.ndarray | None = None) -> None:
+    """Write a binary little-endian PLY point cloud (float32 x y z, optional uint8 r g b),
+    atomically."""
+    from .io import atomic_write_bytes
+
+    path = Path(path)
+    if path.suffix.lower() != ".ply":
+        raise InputError(f"point cloud {path} must end in .ply")
+    points = np.asarray(points, dtype=np.float32)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise InputError(f"points must be (N, 3), got {points.shape}")
+    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
+    if colours is not None:
+        colours = np.asarray(colours)
+        if colours.shape != points.shape:
+            raise InputError(f"colours {colours.shape} and points {points.shape} differ in shape")
+        fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    records = np.empty(len(points), dtype=fields)
+    for i, axis in enumerate("xyz"):
+        records[axis] = points[:, i]
+    if colours is not None:
+        for i, channel in enumerate(("red", "green", "blue")):
+            records[channel] = colours[:, i]
+    header = ["ply", "format binary_little_endian 1.0", f"element vertex {len(points)}"]
+    header += [f"property float {a}" for a in "xyz"]
+    if colours is not None:
+        header += [f"property uchar {c}" for c in ("red", "green", "blue")]
+    header.append("end_header")
+    atomic_write_bytes(path, ("\n".join(header) + "\n").encode("ascii") + records.tobytes())
+
+
+def depth_picture(depth: np.ndarray, near: float | None = None, far: float | None = None) -> np.ndarray:
+    """A colour picture of a depth map (near = red, far = blue, invalid black), scaled by
+    inverse depth so that near detail is visible."""
+    from .visualize import colorize_disparity
+
+    depth = np.asarray(depth, dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        inverse = np.where(np.isfinite(depth) & (depth > 0), 1.0 / depth, np.nan)
+    lo = None if far is None else 1.0 / far
+    hi = None if near is None else 1.0 / near
+    return colorize_disparity(inverse, lo, hi)

@@ -1,0 +1,272 @@
+"""The reconstruction pipeline on a synthetic rig with known geometry, and on Middlebury 2014."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy.ndimage import binary_erosion
+
+from energy_stereo import InputError
+from energy_stereo.geometry import (
+    Calibration,
+    calibrate_stereo,
+    depth_from_disparity,
+    depth_picture,
+    middlebury_calibration,
+    point_cloud,
+    rectify,
+    rectify_pair,
+    write_ply,
+)
+from energy_stereo.synthetic import chessboard_rect, look_rotation, render_view, textured_rect
+
+SIZE = (480, 360)
+K = np.array([[600.0, 0.0, 236.0], [0.0, 600.0, 182.0], [0.0, 0.0, 1.0]])
+R_RIGHT = look_rotation(-1.5, 0.8, 0.3)  # the right camera is turned and tilted a little
+CENTRE_RIGHT = np.array([0.1, 0.002, 0.001])  # 10 cm to the right
+T_RIGHT = -R_RIGHT @ CENTRE_RIGHT
+PATTERN, SQUARE = (9, 6), 0.025
+
+
+def board_views(n, seed=0):
+    rng = np.random.default_rng(seed)
+    pairs = []
+    for _ in range(n):
+        rotation = look_rotation(rng.uniform(-30, 30), rng.uniform(-30, 30), rng.uniform(-20, 20))
+        centre = (rng.uniform(-0.05, 0.15), rng.uniform(-0.06, 0.06), rng.uniform(0.55, 0.8))
+        board, _ = chessboard_rect(PATTERN, SQUARE, rotation, centre)
+        left, _ = render_view(K, np.eye(3), np.zeros(3), SIZE, [board])
+        right, _ = render_view(K, R_RIGHT, T_RIGHT, SIZE, [board])
+        pairs.append((left, right))
+    return pairs
+
+
+@pytest.fixture(scope="module")
+def calibration():
+    return rectify(calibrate_stereo(board_views(14), PATTERN, SQUARE))
+
+
+def test_calibration_recovers_the_rig(calibration):
+    c = calibration
+    assert c.rms < 0.5 and c.n_views >= 10
+    for k in (c.K1, c.K2):
+        assert abs(k[0, 0] / 600 - 1) < 0.01 and abs(k[1, 1] / 600 - 1) < 0.01
+        assert abs(k[0, 2] - 236) < 3 and abs(k[1, 2] - 182) < 3
+    assert abs(c.baseline / 0.1 - 1) < 0.01
+    np.testing.assert_allclose(c.T, T_RIGHT, atol=2e-3)
+    np.testing.assert_allclose(c.R, R_RIGHT, atol=5e-3)
+
+
+def test_rectified_rows_align(calibration):
+    import cv2
+
+    c, rect = calibration, calibration.rectification
+    rng = np.random.default_rng(1)
+    points = np.column_stack(
+        [rng.uniform(-0.5, 0.6, 400), rng.uniform(-0.4, 0.4, 400), rng.uniform(0.8, 4, 400)]
+    )
+    left, _ = cv2.projectPoints(points, np.zeros(3), np.zeros(3), K, None)
+    right, _ = cv2.projectPoints(points, cv2.Rodrigues(R_RIGHT)[0], T_RIGHT, K, None)
+    ul = cv2.undistortPoints(left, c.K1, c.D1, R=rect.R1, P=rect.P1).reshape(-1, 2)
+    ur = cv2.undistortPoints(right, c.K2, c.D2, R=rect.R2, P=rect.P2).reshape(-1, 2)
+    seen = (ul[:, 0] > 0) & (ul[:, 0] < SIZE[0]) & (ul[:, 1] > 0) & (ul[:, 1] < SIZE[1])
+    assert seen.sum() > 200
+    assert np.abs(ul[seen, 1] - ur[seen, 1]).max() < 0.5
+    assert abs(rect.baseline / 0.1 - 1) < 0.01 and rect.doffs == 0
+
+
+def test_depth_of_planes_from_our_pipeline(calibration, tmp_path):
+    """Two textured planes (1.2 m, tilted, and 2 m) rendered by the true rig, rectified with the
+    estimated calibration, matched by our pipeline: depth within 2 %."""
+    from energy_stereo.stereo import compute_disparity
+
+    c, rect = calibration, calibration.rectification
+    back = textured_rect(look_rotation(0, 0), (0.05, 0.0, 2.0), (3.0, 2.2), seed=1)
+    front = textured_rect(look_rotation(15, -5), (0.0, 0.0, 1.2), (0.5, 0.4), seed=2)
+    left, _ = render_view(K, np.eye(3), np.zeros(3), SIZE, [back, front])
+    right, _ = render_view(K, R_RIGHT, T_RIGHT, SIZE, [back, front])
+    left_r, right_r = rectify_pair(c, left, right)
+    k_rect = rect.P1[:, :3]
+    _, truth = render_view(k_rect, rect.R1, np.zeros(3), SIZE, [back, front], supersample=1)
+    _, front_depth = render_view(k_rect, rect.R1, np.zeros(3), SIZE, [front], supersample=1)
+    dmax = int(np.ceil(rect.focal * rect.baseline / 1.0)) + 4
+    disparity = compute_disparity(left_r, right_r, max_disparity=dmax, refine=True)
+    depth = depth_from_disparity(disparity, c)
+    front_mask = binary_erosion(np.isfinite(front_depth), iterations=4)
+    back_mask = binary_erosion(np.isfinite(truth) & ~np.isfinite(front_depth), iterations=4)
+    back_mask[:, :dmax] = False  # the left border has no match in the right view
+    for mask in (front_mask, back_mask):
+        assert mask.sum() > 20_000
+        relative = np.abs(depth[mask] - truth[mask]) / truth[mask]
+        assert np.median(relative) < 0.02 and np.mean(relative < 0.02) > 0.95
+    points, colours = point_cloud(disparity, c, left_r)
+    assert points.shape == colours.shape and len(points) == np.isfinite(depth).sum()
+    write_ply(tmp_path / "cloud.ply", points, colours)
+    data = (tmp_path / "cloud.ply").read_bytes()
+    header, body = data.split(b"end_header\n", 1)
+    assert f"element vertex {len(points)}".encode() in header and len(body) == 15 * len(points)
+    picture = depth_picture(depth)
+    assert picture.shape == (*SIZE[::-1], 3) and picture.dtype == np.uint8
+
+
+def test_calibration_file_round_trip_and_bad_files(calibration, tmp_path):
+    path = tmp_path / "rig.json"
+    calibration.save(path)
+    back = Calibration.load(path)
+    for name in ("K1", "D1", "K2", "D2", "R", "T"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(calibration, name))
+    np.testing.assert_array_equal(back.rectification.Q, calibration.rectification.Q)
+    assert json.loads(path.read_text())["baseline"] == pytest.approx(calibration.baseline)
+    broken = tmp_path / "broken.json"
+    broken.write_text('{"K1": [[1, 0], [0, 1]]')
+    with pytest.raises(InputError, match="not a calibration file"):
+        Calibration.load(broken)
+    broken.write_text(json.dumps({**calibration.to_dict(), "K1": [[1, 0], [0, 1]]}))
+    with pytest.raises(InputError, match=r"K1 must have shape \(3, 3\)"):
+        Calibration.load(broken)
+    broken.write_text(json.dumps({"K1": 1}))
+    with pytest.raises(InputError, match="missing"):
+        Calibration.load(broken)
+    with pytest.raises(InputError, match="no such file"):
+        Calibration.load(tmp_path / "none.json")
+
+
+def test_bad_calibration_input():
+    pairs = board_views(4, seed=3)
+    with pytest.raises(InputError, match="at least 3 view pairs"):
+        calibrate_stereo(pairs[:2], PATTERN, SQUARE)
+    blank = [(np.full((360, 480), 128, np.uint8),) * 2] * 3
+    with pytest.raises(InputError, match="found in both images of only 0"):
+        calibrate_stereo(blank, PATTERN, SQUARE)
+    with pytest.raises(InputError, match="differ in size"):
+        calibrate_stereo([(pairs[0][0], pairs[0][1][:100])] * 3, PATTERN, SQUARE)
+
+
+def test_middlebury_2014_depth_is_the_calib_formula(data_root):
+    from energy_stereo import load_middlebury
+    from energy_stereo.data import MIDDLEBURY_SETS
+
+    for name in ("adirondack", "artl", "piano", "playtable"):
+        scene = load_middlebury(name, root=data_root)
+        calib = middlebury_calibration(data_root / MIDDLEBURY_SETS[name].folder / "calib.txt")
+        f, baseline, doffs = scene.calib["cam0"][0, 0], scene.calib["baseline"] / 1000, scene.calib["doffs"]
+        depth = depth_from_disparity(scene.gt, calib)
+        valid = np.isfinite(scene.gt)
+        np.testing.assert_array_equal(
+            depth[valid], f * baseline / (scene.gt[valid].astype(np.float64) + doffs)
+        )
+        assert np.isinf(depth[~valid]).all()
+        assert calib.rectification.focal == f and calib.rectification.baseline == pytest.approx(baseline)
+        assert calib.image_size == scene.gt.shape[::-1]
+
+
+def test_depth_rules():
+    disparity = np.array([[10.0, 0.0, np.nan, -3.0, np.inf]])
+    depth = depth_from_disparity(disparity, focal=100.0, baseline=0.5)
+    assert depth[0, 0] == 5.0 and np.isinf(depth[0, 1:]).all()
+    assert depth_from_disparity(disparity, focal=100.0, baseline=0.5, doffs=4.0)[0, 1] == 12.5
+    with pytest.raises(InputError, match="calibration"):
+        depth_from_disparity(disparity)
+    with pytest.raises(InputError, match="> 0"):
+        depth_from_disparity(disparity, focal=100.0, baseline=0.0)
+
+
+def test_cli_calibrate_rectify_depth(tmp_path, capsys):
+    from energy_stereo import read_disparity, write_image
+    from energy_stereo.cli import main
+
+    for i, (left, right) in enumerate(board_views(8, seed=5)):
+        write_image(tmp_path / f"left{i}.png", left)
+        write_image(tmp_path / f"right{i}.png", right)
+    rig = tmp_path / "rig.json"
+    argv = ["calibrate", "--left", str(tmp_path / "left*.png"), "--right", str(tmp_path / "right*.png")]
+    assert main([*argv, "--pattern", "9x6", "--square", "0.025", "-o", str(rig)]) == 0
+    assert "RMS reprojection error" in capsys.readouterr().out
+    calibration = Calibration.load(rig)
+    assert calibration.rms < 0.5 and abs(calibration.baseline / 0.1 - 1) < 0.01
+    assert calibration.rectification is not None
+    out = tmp_path / "rect"
+    assert (
+        main(["rectify", str(rig), str(tmp_path / "left0.png"), str(tmp_path / "right0.png"), "-o", str(out)])
+        == 0
+    )
+    record = json.loads((out / "rectification.json").read_text())
+    assert np.array(record["Q"]).shape == (4, 4) and record["baseline"] == pytest.approx(calibration.baseline)
+    disparity = np.full((360, 480), 30.0, np.float32)
+    disparity[0, 0] = np.inf
+    from energy_stereo import write_disparity
+
+    write_disparity(tmp_path / "d.pfm", disparity)
+    depth_path = tmp_path / "z.pfm"
+    argv = ["depth", str(tmp_path / "d.pfm"), "--calib", str(rig), "-o", str(depth_path)]
+    assert main([*argv, "--ply", str(tmp_path / "c.ply"), "--image", str(out / "left.png")]) == 0
+    depth = read_disparity(depth_path)
+    rect = calibration.rectification
+    assert depth[1, 1] == pytest.approx(rect.focal * rect.baseline / 30.0, rel=1e-6) and np.isnan(depth[0, 0])
+    assert (tmp_path / "z-vis.png").exists() and (tmp_path / "c.ply").exists()
+
+
+def test_cli_reconstruct_middlebury_and_bad_input(data_root, tmp_path, capsys):
+    from energy_stereo import read_disparity, write_image
+    from energy_stereo.cli import main
+    from energy_stereo.data import MIDDLEBURY_SETS
+
+    folder = data_root / MIDDLEBURY_SETS["artl"].folder
+    calib = folder / "calib.txt"
+    out = tmp_path / "artl"
+    assert (
+        main(["reconstruct", str(calib), str(folder / "im0.png"), str(folder / "im1.png"), "-o", str(out)])
+        == 0
+    )
+    depth = read_disparity(out / "depth.pfm")
+    disparity = read_disparity(out / "disparity.pfm")
+    c = middlebury_calibration(calib)
+    valid = np.isfinite(depth)
+    assert valid.mean() > 0.95
+    np.testing.assert_allclose(
+        depth[valid],
+        c.rectification.focal * c.rectification.baseline / (disparity[valid] + c.doffs),
+        rtol=1e-5,
+    )
+    assert (out / "cloud.ply").stat().st_size > 15 * valid.sum()
+    capsys.readouterr()
+    # bad input: one line, exit status 2, nothing written
+    small = tmp_path / "small.png"
+    write_image(small, np.zeros((10, 12), np.uint8))
+    never = tmp_path / "never"
+    assert main(["rectify", str(calib), str(folder / "im0.png"), str(small), "-o", str(never)]) == 2
+    assert "differ in size" in capsys.readouterr().err and not never.exists()
+    broken = tmp_path / "broken.json"
+    broken.write_text("{ not json")
+    z = tmp_path / "z.pfm"
+    assert main(["depth", str(out / "disparity.pfm"), "--calib", str(broken), "-o", str(z)]) == 2
+    assert "not a calibration file" in capsys.readouterr().err and not z.exists()
+    rig = tmp_path / "rig.json"
+    argv = ["calibrate", "--left", str(small), str(small), "--right", str(small), str(small)]
+    assert main([*argv, "--pattern", "9x6", "--square", "0.02", "-o", str(rig)]) == 2
+    assert "at least 3 view pairs" in capsys.readouterr().err and not rig.exists()
+    assert main(["calibrate", "--left", str(small), "--right", str(small), str(small), "--pattern", "9x6",
+                 "--square", "0.02", "-o", str(rig)]) == 2  # fmt: skip
+    assert "in pairs" in capsys.readouterr().err and not rig.exists()
+
+
+def test_circle_grid_calibration():
+    from energy_stereo.synthetic import circle_grid_rect
+
+    rng = np.random.default_rng(0)
+    pairs = []
+    for _ in range(10):
+        rotation = look_rotation(rng.uniform(-25, 25), rng.uniform(-25, 25), rng.uniform(-15, 15))
+        centre = (rng.uniform(-0.05, 0.15), rng.uniform(-0.05, 0.05), rng.uniform(0.5, 0.75))
+        board, _ = circle_grid_rect((7, 5), 0.03, rotation, centre)
+        pairs.append(
+            tuple(
+                render_view(k, r, t, SIZE, [board])[0]
+                for k, r, t in ((K, np.eye(3), np.zeros(3)), (K, R_RIGHT, T_RIGHT))
+            )
+        )
+    c = calibrate_stereo(pairs, (7, 5), 0.03, board="circles")
+    assert c.rms < 0.5 and c.n_views >= 5
+    assert abs(c.K1[0, 0] / 600 - 1) < 0.01 and abs(c.baseline / 0.1 - 1) < 0.01
