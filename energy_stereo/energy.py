@@ -102,6 +102,10 @@ def _is_integral_number(value: Any) -> bool:
 
 
 def _readonly(array: np.ndarray) -> np.ndarray:
+    """A read-only array the caller cannot change: a copy, unless ``array`` already owns its
+    memory and is read-only (then no view of it can write, and it is taken as it is)."""
+    if isinstance(array, np.ndarray) and array.flags.owndata and not array.flags.writeable:
+        return array
     array = np.array(array, copy=True)
     array.setflags(write=False)
     return array

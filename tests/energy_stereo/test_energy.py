@@ -95,6 +95,12 @@ class TestProblem:
             p.unary[0, 0, 0] = 1
         with pytest.raises(AttributeError):
             p.lam = 3
+        handed = np.ones((2, 3, 2), dtype=np.int32)
+        handed.setflags(write=False)  # read-only and owning its memory: taken without a copy
+        assert Problem(handed).unary is handed
+        view = np.ones((2, 3, 4), dtype=np.int32)[..., :2]
+        view.setflags(write=False)  # a read-only view of writable memory is still copied
+        assert not np.shares_memory(Problem(view).unary, view)
 
     def test_dtypes(self):
         assert Problem(np.zeros((2, 2, 2), np.uint8)).is_integer
