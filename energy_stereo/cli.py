@@ -459,9 +459,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("datasets", help="list the Middlebury sets found")
     p.set_defaults(func=cmd_datasets)
 
+    from .cli_compare import add_parser as add_compare
     from .cli_geometry import add_parsers
 
     add_parsers(sub)
+    add_compare(sub)
 
     p = sub.add_parser("bench", help="shipped benchmarks against peers (try: bench graphcut)", add_help=False)
     p.add_argument("args", nargs=argparse.REMAINDER)

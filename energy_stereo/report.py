@@ -1,0 +1,332 @@
+"""Reports of a comparison: a self-contained HTML page, the same tables as Markdown, and the raw
+records as JSON and CSV, with figures drawn by matplotlib.
+
+Figures: energy against time per scene on log axes (Szeliski et al. 2008, Fig. 3 style: the
+energy relative to the best lower bound, ``E / B - 1``), disparity and error maps side by side,
+and for teaching a slice of the disparity-space image at one scanline with the exact scanline
+DP path drawn on it, and a window-size study.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .compare import CompareResult, _case, load_disparity
+from .io import atomic_write_bytes
+
+__all__ = ["figure_disparities", "figure_dsi_slice", "figure_energy_time", "table_rows", "write_reports"]
+
+COLUMNS = [
+    "solver",
+    "energy",
+    "bound",
+    "gap %",
+    "seconds",
+    "iterations",
+    "status",
+    "nonocc %",
+    "all %",
+    "disc %",
+]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _num(value: Any, fmt: str) -> str:
+    return "-" if value is None else format(value, fmt)
+
+
+def table_rows(result: CompareResult, scene: str) -> list[list[str]]:
+    """The table of one scene: a row per solver (strings, ready to print)."""
+    rows = []
+    for r in result.scene_records(scene):
+        bad = r.get("bad") or {}
+        rows.append(
+            [
+                r["solver"],
+                str(r["energy"]["total"]),
+                _num(r["lower_bound"], ".1f"),
+                _num(None if r["gap"] is None else 100 * r["gap"], ".3f"),
+                f"{r['seconds']:.2f}",
+                str(r["iterations"]),
+                r["status"],
+                _num(bad.get("nonocc"), ".2f"),
+                _num(bad.get("all"), ".2f"),
+                _num(bad.get("disc"), ".2f"),
+            ]
+        )
+    return rows
+
+
+def _scene_case(result: CompareResult, spec):
+    config = result.config
+    return _case(
+        json.dumps(spec.to_dict(), sort_keys=True), json.dumps(config.energy, sort_keys=True), config.root
+    )
+
+
+def _scenes(result: CompareResult) -> list[str]:
+    return list(dict.fromkeys(r["scene"] for r in result.records))
+
+
+def figure_energy_time(result: CompareResult, scene: str):
+    """Energy relative to the best lower bound (``E / B - 1``; to the lowest energy found where
+    no solver gives a bound) against seconds, log-log, one line per solver."""
+    plt = _pyplot()
+    records = result.scene_records(scene)
+    bound = records[0].get("best_bound") if records else None
+    reference = (
+        bound if bound is not None and bound > 0 else min(float(r["energy"]["total"]) for r in records)
+    )
+    fig, ax = plt.subplots(figsize=(6, 3.8), layout="constrained")
+    floor = 1e-6
+    for r in records:
+        points = [(h["seconds"], h["energy"]) for h in r["history"] if h["seconds"] > 0]
+        if not points:
+            points = [(max(r["seconds"], 1e-4), r["energy"]["total"])]
+        t, e = np.array(points, dtype=float).T
+        ax.plot(t, np.maximum(e / reference - 1.0, floor), marker=".", markersize=3, label=r["solver"])
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("seconds")
+    ax.set_ylabel("E / best bound - 1" if bound is not None else "E / lowest energy - 1")
+    ax.set_title(scene)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, ncol=2)
+    return fig
+
+
+def figure_disparities(result: CompareResult, scene: str):
+    """Ground truth and each solver's disparity, with its error map underneath."""
+    from .visualize import colorize_disparity, error_map
+
+    plt = _pyplot()
+    records = result.scene_records(scene)
+    config = result.config
+    spec = next(s for s in config.scenes if s.label == scene)
+    case = _case(
+        json.dumps(spec.to_dict(), sort_keys=True), json.dumps(config.energy, sort_keys=True), config.root
+    )
+    values = case.problem.label_values
+    lo, hi = float(values[0]), float(values[-1])
+    maps = [(r["solver"], load_disparity(config.output, r["key"])) for r in records]
+    columns = ([("ground truth", case.gt)] if case.gt is not None else []) + maps
+    n_rows = 2 if case.gt is not None else 1
+    fig, axes = plt.subplots(n_rows, len(columns), figsize=(2.2 * len(columns), 2.0 * n_rows), squeeze=False)
+    mask = case.masks.get("all") if case.masks else None
+    for j, (name, disparity) in enumerate(columns):
+        axes[0, j].imshow(colorize_disparity(disparity, lo, hi))
+        axes[0, j].set_title(name, fontsize=8)
+        if n_rows == 2:
+            if name == "ground truth":
+                axes[1, j].axis("off")
+            else:
+                axes[1, j].imshow(error_map(disparity, case.gt, 1.0, mask))
+    for ax in axes.ravel():
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.suptitle(f"{scene}: disparity (top) and errors > 1 px (bottom, black)", fontsize=9)
+    return fig
+
+
+def figure_dsi_slice(
+    left: np.ndarray, right: np.ndarray, n_labels: int, row: int | None = None, **energy: Any
+):
+    """The DSI ``C(x, d)`` of one scanline with the exact scanline-DP path on it (teaching)."""
+    from solvers import solve
+
+    from .stereo import stereo_problem
+
+    plt = _pyplot()
+    problem = stereo_problem(left, right, n_labels=n_labels, **energy)
+    row = problem.shape[0] // 2 if row is None else int(row)
+    labels = solve(problem, "dp").labels
+    slice_ = np.asarray(problem.unary[row], dtype=float)  # (W, L)
+    fig, ax = plt.subplots(figsize=(7, 2.8), layout="constrained")
+    ax.imshow(slice_.T, aspect="auto", origin="lower", cmap="gray", interpolation="nearest")
+    ax.plot(np.arange(slice_.shape[0]), labels[row], color="tab:red", linewidth=1.2, label="scanline DP")
+    ax.set_xlabel("x (pixels)")
+    ax.set_ylabel("disparity d")
+    ax.set_title(f"disparity-space image at row {row} (dark = cheap) and the DP path")
+    ax.legend(loc="upper right", fontsize=8)
+    return fig
+
+
+def _png(fig) -> bytes:
+    plt = _pyplot()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
+    plt.close(fig)
+    return buffer.getvalue()
+
+
+def _teaching_figures(result: CompareResult) -> dict[str, bytes]:
+    """DSI slice and window-size study on the first scene with images and ground truth."""
+    from .stereo import window_size_study
+    from .visualize import plot_window_study
+
+    config = result.config
+    for spec in config.scenes:
+        case = _case(
+            json.dumps(spec.to_dict(), sort_keys=True), json.dumps(config.energy, sort_keys=True), config.root
+        )
+        if case.left is None or case.gt is None:
+            continue
+        n = case.problem.n_labels
+        figures = {"dsi-slice.png": _png(figure_dsi_slice(case.left, case.right, n))}
+        sizes = (1, 3, 5, 9, 15, 21)
+        masks = case.masks or None
+        study = window_size_study(case.left, case.right, case.gt, masks, max_disparity=n - 1, sizes=sizes)
+        study.scene = spec.label
+        figures["window-study.png"] = _png(plot_window_study(study))
+        return figures
+    return {}
+
+
+def _csv(result: CompareResult) -> bytes:
+    head = ["scene", "solver", "method", "options", "energy", "data", "smoothness", "lower_bound"]
+    head += [
+        "best_bound",
+        "gap",
+        "seconds",
+        "iterations",
+        "status",
+        "bad_nonocc",
+        "bad_all",
+        "bad_disc",
+        "key",
+    ]
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    writer.writerow(head)
+    for r in result.records:
+        bad = r.get("bad") or {}
+        e = r["energy"]
+        writer.writerow(
+            [
+                r["scene"],
+                r["solver"],
+                r["method"],
+                json.dumps(r["options"], sort_keys=True),
+                e["total"],
+                e["data"],
+                e["smoothness"],
+                r["lower_bound"],
+                r["best_bound"],
+                r["gap"],
+                r["seconds"],
+                r["iterations"],
+                r["status"],
+                bad.get("nonocc"),
+                bad.get("all"),
+                bad.get("disc"),
+                r["key"],
+            ]
+        )
+    return buffer.getvalue().encode()
+
+
+def _markdown_table(rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def _html_table(rows: list[list[str]]) -> str:
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in COLUMNS)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+_STYLE = (
+    "body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
+    "table{border-collapse:collapse;margin:0.5em 0 1.5em}"
+    "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}"
+    "td:first-child,th:first-child{text-align:left}th{background:#f3f3f3}img{max-width:100%}"
+    ".note{color:#666;font-size:0.9em}"
+)
+
+
+def write_reports(result: CompareResult, *, figures: bool | None = None) -> dict[str, Path]:
+    """Write ``report.html`` (self-contained), ``report.md`` (with ``figures/*.png``),
+    ``results.json`` and ``results.csv`` into the comparison's output folder; returns the paths."""
+    config = result.config
+    out = config.output
+    figures = config.figures if figures is None else figures
+    pictures: dict[str, bytes] = {}
+    if figures and result.records:
+        for i, scene in enumerate(_scenes(result)):
+            pictures[f"energy-time-{i}.png"] = _png(figure_energy_time(result, scene))
+            pictures[f"disparities-{i}.png"] = _png(figure_disparities(result, scene))
+        if config.teaching:
+            pictures.update(_teaching_figures(result))
+    summary = {
+        "scenes": [s.to_dict() for s in config.scenes],
+        "solvers": [s.to_dict() for s in config.solvers],
+        "energy": config.energy,
+        "runs": len(result.records),
+        "expected_runs": len(config.scenes) * len(config.solvers),
+        "skipped_finished": result.skipped,
+        "interrupted": result.interrupted,
+    }
+    title = "energy-stereo comparison"
+    status = f"{len(result.records)} of {summary['expected_runs']} runs" + (
+        " (interrupted: the missing runs are not in the tables)" if result.interrupted else ""
+    )
+    md = [f"# {title}", "", status, ""]
+    body = [f"<h1>{title}</h1>", f"<p class='note'>{html.escape(status)}</p>"]
+    for i, scene in enumerate(_scenes(result)):
+        rows = table_rows(result, scene)
+        md += [f"## {scene}", "", _markdown_table(rows), ""]
+        body += [f"<h2>{html.escape(scene)}</h2>", _html_table(rows)]
+        for name in (f"energy-time-{i}.png", f"disparities-{i}.png"):
+            if name in pictures:
+                md += [f"![{scene}](figures/{name})", ""]
+                data = base64.b64encode(pictures[name]).decode()
+                body.append(f"<img alt='{html.escape(scene)}' src='data:image/png;base64,{data}'>")
+    teaching = [n for n in ("dsi-slice.png", "window-study.png") if n in pictures]
+    if teaching:
+        md += ["## For teaching", ""]
+        body.append("<h2>For teaching</h2>")
+        for name in teaching:
+            md += [f"![{name}](figures/{name})", ""]
+            body.append(
+                f"<img alt='{name}' src='data:image/png;base64,{base64.b64encode(pictures[name]).decode()}'>"
+            )
+    md.append("Gap: energy / best lower bound over all solvers of that energy - 1. Bad pixels: |d - GT| > 1.")
+    body.append("<p class='note'>Gap: energy / best lower bound over all solvers of that energy - 1. "
+                "Bad pixels: |d - GT| &gt; 1.</p>")  # fmt: skip
+    page = (
+        "<!DOCTYPE html><html><head><meta charset='utf-8'>"
+        f"<title>{title}</title><style>{_STYLE}</style></head><body>" + "\n".join(body) + "</body></html>"
+    )
+    paths = {
+        "html": out / "report.html",
+        "markdown": out / "report.md",
+        "json": out / "results.json",
+        "csv": out / "results.csv",
+    }
+    if pictures:
+        (out / "figures").mkdir(exist_ok=True)
+        for name, data in pictures.items():
+            atomic_write_bytes(out / "figures" / name, data)
+    atomic_write_bytes(paths["json"], json.dumps({**summary, "records": result.records}, indent=1).encode())
+    atomic_write_bytes(paths["csv"], _csv(result))
+    atomic_write_bytes(paths["markdown"], "\n".join(md).encode())
+    atomic_write_bytes(paths["html"], page.encode())
+    return paths
