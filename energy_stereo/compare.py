@@ -288,7 +288,10 @@ class CompareConfig:
     @classmethod
     def from_toml(cls, path: Path | str, **overrides: Any) -> CompareConfig:
         """Read and validate a TOML file (``overrides`` replace its top-level keys)."""
-        import tomllib
+        try:
+            import tomllib
+        except ModuleNotFoundError:  # Python 3.10
+            import tomli as tomllib
 
         path = Path(path)
         if not path.is_file():
@@ -539,7 +542,14 @@ def _ignore_interrupt() -> None:  # pragma: no cover - runs in the worker proces
 
 def _run_local(workers: int, pending: list[dict], names: dict[str, str], finished) -> None:
     """On a pool of processes; Ctrl-C cancels what has not started and stops what has."""
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(pending)), initializer=_ignore_interrupt)
+    import multiprocessing
+
+    # never fork this process: numba's OpenMP threads do not survive a fork
+    methods = multiprocessing.get_all_start_methods()
+    context = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(pending)), mp_context=context, initializer=_ignore_interrupt
+    )
     try:
         futures = {pool.submit(execute_run, task): task["key"] for task in pending}
         waiting = set(futures)
