@@ -124,7 +124,7 @@ def our_sgm(left: np.ndarray, right: np.ndarray, max_disparity: int, *, paths: i
     from .energy import Problem
     from .stereo import sgm_penalties
 
-    volume = cost_volume(left, right, dmax=max_disparity, metric="census")  # int32: int16 paths
+    volume = cost_volume(left, right, dmax=max_disparity, metric="census", dtype=np.int16)  # int16 paths
     volume.setflags(write=False)  # handed over: the problem takes it without a copy
     problem = Problem(volume, sgm_penalties(max_disparity + 1, 10, 120), 1)
     return sgm_labels(problem, paths).astype(np.float64)

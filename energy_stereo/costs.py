@@ -307,13 +307,8 @@ def census_cost(
     h, w = _patch(patch, "census patch")
     bits = h * w - 1
     fill, clamp = _fill(out_of_image, bits)
-    if np.dtype(dtype) not in (
-        np.dtype(np.int32),
-        np.dtype(np.int64),
-        np.dtype(np.float32),
-        np.dtype(np.float64),
-    ):
-        raise InputError(f"census costs are int32, int64, float32 or float64, got {np.dtype(dtype)}")
+    if np.dtype(dtype) not in [np.dtype(t) for t in (np.int16, np.int32, np.int64, np.float32, np.float64)]:
+        raise InputError(f"census costs are int16, int32, int64, float32 or float64, got {np.dtype(dtype)}")
     volume = np.empty((*left.shape[:2], len(disparities)), dtype=dtype)
     hamming_cost(
         census_transform(left, (h, w)),
