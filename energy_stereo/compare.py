@@ -534,10 +534,15 @@ def run_compare(
     return CompareResult(config, records, skipped, interrupted)
 
 
-def _ignore_interrupt() -> None:  # pragma: no cover - runs in the worker processes
+def _init_worker(threads: int) -> None:  # pragma: no cover - runs in the worker processes
     import signal
 
+    import numba
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    # share the cores: OpenMP threads of several processes on the same cores spin against each
+    # other (a TRW-S run on tsukuba took 25x longer with 2 processes of 2 threads on 2 cores)
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
 
 
 def _run_local(workers: int, pending: list[dict], names: dict[str, str], finished) -> None:
@@ -547,8 +552,10 @@ def _run_local(workers: int, pending: list[dict], names: dict[str, str], finishe
     # never fork this process: numba's OpenMP threads do not survive a fork
     methods = multiprocessing.get_all_start_methods()
     context = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    n_workers = min(workers, len(pending))
+    threads = max(1, (os.cpu_count() or 1) // n_workers)
     pool = ProcessPoolExecutor(
-        max_workers=min(workers, len(pending)), mp_context=context, initializer=_ignore_interrupt
+        max_workers=n_workers, mp_context=context, initializer=_init_worker, initargs=(threads,)
     )
     try:
         futures = {pool.submit(execute_run, task): task["key"] for task in pending}
