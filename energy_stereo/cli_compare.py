@@ -122,8 +122,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "scenes",
         nargs="*",
-        help="mrf2008:tsukuba|venus|teddy, a Middlebury set (tsukuba, cones, ...), synthetic:planes[:SEED], "
-        "synthetic:dots[:SEED]",
+        help="mrf2008:tsukuba|venus|teddy, a Middlebury set by name (tsukuba, cones, ...) or its folder, "
+        "synthetic:planes[:SEED], synthetic:dots[:SEED] (file triples: in a --config)",
     )
     p.add_argument(
         "-s",

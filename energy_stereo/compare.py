@@ -151,6 +151,18 @@ def parse_scene(spec: str | Mapping[str, Any]) -> SceneSpec:
         return SceneSpec(f"{parts[1]}-{seed}", "synthetic", (("pattern", parts[1]), ("seed", seed)))
     if text.lower() in MIDDLEBURY_SETS:
         return SceneSpec(text.lower(), "middlebury", (("name", text.lower()),))
+    folder = Path(text)
+    if folder.is_dir():
+        # a Middlebury set's own folder (e.g. .../2003/teddy): its layout is known by its name
+        name = folder.name.lower()
+        if name not in MIDDLEBURY_SETS:
+            raise InputError(
+                f"scene folder {folder}: not a known Middlebury set ({', '.join(MIDDLEBURY_SETS)}); "
+                "give other pairs as a file scene {left, right, gt, max_disparity} in a config"
+            )
+        depth = len(Path(MIDDLEBURY_SETS[name].folder).parts)
+        root = folder.resolve().parents[depth - 1]
+        return SceneSpec(name, "middlebury", (("name", name), ("root", str(root))))
     raise InputError(
         f"unknown scene {text!r}: use mrf2008:NAME, a Middlebury set "
         f"({', '.join(list(MIDDLEBURY_SETS)[:4])}, ...), "
@@ -355,7 +367,7 @@ def _case(scene_json: str, energy_json: str, root: str | None) -> _Case:
         make = planar_scene if spec["pattern"] == "planes" else random_dot_stereogram
         scene = make(seed=int(spec["seed"]))
     else:
-        scene = load_middlebury(spec["name"], root)
+        scene = load_middlebury(spec["name"], spec.get("root", root))
     defaults = {} if scene.left.ndim == 3 else {"window": 3, "lam": 400}
     problem = stereo_problem(scene.left, scene.right, n_labels=scene.n_labels, **{**defaults, **energy})
     return _Case(problem, scene.gt, dict(scene.masks), scene.left, scene.right)
@@ -369,6 +381,40 @@ def run_key(scene: SceneSpec, solver: SolverRun, energy: Mapping[str, Any]) -> s
         default=str,
     )
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
+
+
+class _Report:
+    """A picklable solver callback that sends ``(key, iteration, energy, bound)`` to a queue
+    (the parent shows the progress of runs in other processes)."""
+
+    def __init__(self, queue: Any, key: str) -> None:
+        self.queue, self.key = queue, key
+
+    def __call__(self, info: Any) -> None:
+        try:
+            self.queue.put_nowait((self.key, info.iteration, info.energy.total, info.bound, info.seconds))
+        except Exception:  # progress is best effort, never a reason to fail a run
+            pass
+
+
+@dataclass(frozen=True)
+class _Total:
+    total: int | float
+
+
+@dataclass(frozen=True)
+class RunProgress:
+    """What the per-run progress callback receives from a run in another process: the fields
+    of :class:`solvers.IterationInfo` that progress displays use (``energy.total`` included)."""
+
+    iteration: int
+    energy: _Total
+    bound: float | None
+    seconds: float
+
+
+def _execute_reporting(task: dict[str, Any], queue: Any) -> dict[str, Any]:
+    return execute_run(task, _Report(queue, task["key"]))
 
 
 def execute_run(task: dict[str, Any], callback: Callable[[Any], Any] | None = None) -> dict[str, Any]:
@@ -490,8 +536,10 @@ def run_compare(
     """Run every cell of the grid that the output folder does not hold yet.
 
     ``progress`` receives ``{"done", "total", "running", "record"}`` after each finished run
-    (and once at the start); ``run_callback(label, info)`` receives the per-iteration info of
-    the run in progress when runs execute in this process (``workers=1``). A ``KeyboardInterrupt``
+    (and once at the start); ``run_callback(label, info)`` receives the per-iteration progress
+    of the runs (``info.iteration``, ``info.energy.total``, ``info.bound``, ``info.seconds``),
+    from this process (``workers=1``) or the worker processes (not from a Dask cluster). A
+    ``KeyboardInterrupt``
     stops the comparison cleanly: the finished runs are kept and returned with
     ``interrupted=True``.
     """
@@ -526,7 +574,7 @@ def run_compare(
                 say({"done": len(done), "total": len(tasks), "running": [label], "record": None})
                 finished(execute_run(task, cb), [])
         else:
-            _run_local(config.workers or os.cpu_count() or 1, pending, names, finished)
+            _run_local(config.workers or os.cpu_count() or 1, pending, names, finished, run_callback)
     except KeyboardInterrupt:
         interrupted = True
     records = [done[t["key"]] for t in tasks if t["key"] in done]
@@ -545,9 +593,11 @@ def _init_worker(threads: int) -> None:  # pragma: no cover - runs in the worker
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
 
 
-def _run_local(workers: int, pending: list[dict], names: dict[str, str], finished) -> None:
-    """On a pool of processes; Ctrl-C cancels what has not started and stops what has."""
+def _run_local(workers: int, pending: list[dict], names: dict[str, str], finished, run_callback=None):
+    """On a pool of processes; Ctrl-C cancels what has not started and stops what has. The
+    runs' per-iteration progress comes back through a queue to ``run_callback``."""
     import multiprocessing
+    import queue as queues
 
     # never fork this process: numba's OpenMP threads do not survive a fork
     methods = multiprocessing.get_all_start_methods()
@@ -557,11 +607,26 @@ def _run_local(workers: int, pending: list[dict], names: dict[str, str], finishe
     pool = ProcessPoolExecutor(
         max_workers=n_workers, mp_context=context, initializer=_init_worker, initargs=(threads,)
     )
+    manager = context.Manager() if run_callback is not None else None
+    updates = manager.Queue() if manager is not None else None
+
+    def drain() -> None:
+        while updates is not None:
+            try:
+                key, iteration, energy, bound, seconds = updates.get_nowait()
+            except queues.Empty:
+                return
+            run_callback(names[key], RunProgress(iteration, _Total(energy), bound, seconds))
+
     try:
-        futures = {pool.submit(execute_run, task): task["key"] for task in pending}
+        if updates is None:
+            futures = {pool.submit(execute_run, task): task["key"] for task in pending}
+        else:
+            futures = {pool.submit(_execute_reporting, task, updates): task["key"] for task in pending}
         waiting = set(futures)
         while waiting:
-            ready, waiting = wait(waiting, return_when=FIRST_COMPLETED)
+            ready, waiting = wait(waiting, timeout=0.25, return_when=FIRST_COMPLETED)
+            drain()
             for future in ready:
                 finished(future.result(), [names[futures[f]] for f in waiting if f.running()])
     except BaseException:
@@ -570,6 +635,9 @@ def _run_local(workers: int, pending: list[dict], names: dict[str, str], finishe
         for process in processes:  # the runs in progress are lost anyway: do not wait for them
             process.terminate()
         raise
+    finally:
+        if manager is not None:
+            manager.shutdown()
     pool.shutdown()
 
 

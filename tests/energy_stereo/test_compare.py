@@ -115,8 +115,12 @@ def test_grid_resumes_and_survives_interruption(tmp_path):
 
 def test_processes_and_dask_agree_with_one_process(tmp_path):
     one = run_compare(config(tmp_path, "one", workers=1))
-    pool = run_compare(config(tmp_path, "pool", workers=2))
+    seen = []
+    pool = run_compare(
+        config(tmp_path, "pool", workers=2), run_callback=lambda label, info: seen.append(label)
+    )
     assert energies(pool) == energies(one)
+    assert {label.split("/")[1] for label in seen} >= {"icm", "expansion"}  # progress from the workers
     distributed = pytest.importorskip("distributed", reason="Dask is not installed (pip install '.[dask]')")
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
@@ -195,3 +199,16 @@ def test_mrf2008_benchmark_in_one_command(data_root, tmp_path, capsys):
         trws = by[(scene, "trws:max_iter=30")]
         assert trws["best_bound"] == pytest.approx(trws["lower_bound"])
         assert all(by[(scene, s)]["gap"] >= -1e-9 for s in solvers)
+
+
+def test_a_middlebury_folder_is_a_scene(data_root, tmp_path):
+    from energy_stereo.data import MIDDLEBURY_SETS
+
+    spec = parse_scene(str(data_root / MIDDLEBURY_SETS["tsukuba"].folder))
+    assert spec.label == "tsukuba" and spec.arg("root") == str(data_root.resolve())
+    with pytest.raises(InputError, match="not a known Middlebury set"):
+        parse_scene(str(tmp_path))
+    folder = str(data_root / "2001" / "tsukuba")
+    cfg = {"scenes": [folder], "solvers": ["wta"], "output": str(tmp_path / "o"), "workers": 1}
+    result = run_compare(CompareConfig.from_mapping(cfg))
+    assert 0 < result.records[0]["bad"]["nonocc"] < 100
