@@ -89,16 +89,25 @@ def aggregate(problem: Problem, paths: int = 8, *, winners: np.ndarray | None = 
     cost = np.ascontiguousarray(problem.unary, dtype=work)
     total = np.empty_like(cost)
     args = (kind, np.float32(trunc), table, reach, work(cap))
+    fast = 0 <= reach <= 1 and problem.n_labels >= 3  # Potts or P1/P2: the specialised kernels
+    p1 = table[0, 1] if reach == 1 else work(cap)
     # 1. the horizontal paths, rows in parallel; they initialise the total
     right, left = (_step_costs(problem, 0, dx).astype(work, copy=False) for dx in (1, -1))
-    _horizontal(cost, right, left, *args, total)
+    if fast:
+        _horizontal_p1p2(cost, right, left, p1, work(cap), total)
+    else:
+        _horizontal(cost, right, left, *args, total)
     # 2. every downward path in one sweep over the rows, then every upward one; the last
     #    sweep completes each pixel's total and can take its winner there and then
     none = np.empty((0, 0), dtype=np.int64)
     for sign in (1, -1):
         dirs = np.array([d for d in PATHS[:paths] if d[0] * sign > 0], dtype=np.int64)
         steps = np.stack([_step_costs(problem, int(dy), int(dx)) for dy, dx in dirs]).astype(work, copy=False)
-        _vertical(cost, dirs, steps, *args, total, winners if sign < 0 and winners is not None else none)
+        last = winners if sign < 0 and winners is not None else none
+        if fast:
+            _vertical_p1p2(cost, dirs, steps, p1, work(cap), total, last)
+        else:
+            _vertical(cost, dirs, steps, *args, total, last)
     return total
 
 
@@ -222,6 +231,84 @@ def _vertical(cost, dirs, steps, kind, trunc, table, reach, cap, total, winners)
                         if acc[d] < acc[best]:
                             best = d
                     winners[y, x] = best
+
+
+@nb.njit(cache=True, parallel=True, fastmath=_FLAGS)
+def _horizontal_p1p2(cost, step_right, step_left, p1, cap, total):  # pragma: no cover - compiled
+    """:func:`_horizontal` for Potts / P1-P2 terms, the step written out (twice as fast)."""
+    height, width, n = cost.shape
+    for y in nb.prange(height):
+        a = np.empty(n, dtype=cost.dtype)
+        b = np.empty(n, dtype=cost.dtype)
+        row, acc = cost[y], total[y]
+        for direction in range(2):
+            start, stop, dx = (0, width, 1) if direction == 0 else (width - 1, -1, -1)
+            steps = step_right if direction == 0 else step_left
+            lowest = row[start, 0]
+            for d in range(n):
+                a[d] = row[start, d]
+                lowest = min(lowest, a[d])
+                acc[start, d] = a[d] if direction == 0 else acc[start, d] + a[d]
+            for x in range(start + dx, stop, dx):
+                here, c = row[x], steps[y, x]
+                c1, jump = c * p1, lowest + c * cap
+                b[0] = here[0] + min(min(a[0], a[1] + c1), jump) - lowest
+                b[n - 1] = here[n - 1] + min(min(a[n - 1], a[n - 2] + c1), jump) - lowest
+                for d in range(1, n - 1):
+                    b[d] = here[d] + min(min(a[d], min(a[d - 1], a[d + 1]) + c1), jump) - lowest
+                lowest = b[0]
+                for d in range(n):
+                    lowest = min(lowest, b[d])
+                    acc[x, d] = b[d] if direction == 0 else acc[x, d] + b[d]
+                a, b = b, a
+
+
+@nb.njit(cache=True, parallel=True, fastmath=_FLAGS)
+def _vertical_p1p2(cost, dirs, steps, p1, cap, total, winners):  # pragma: no cover - compiled
+    """:func:`_vertical` for Potts / P1-P2 terms, the step written out (twice as fast)."""
+    height, width, n = cost.shape
+    n_paths = dirs.shape[0]
+    ring = np.empty((n_paths, 3, width, n), dtype=cost.dtype)
+    low = np.empty((n_paths, 3, width), dtype=cost.dtype)
+    down = dirs[0, 0] > 0
+    n_chunks = 16
+    for s in range(height):
+        y = s if down else height - 1 - s
+        slot = s % 3
+        for chunk in nb.prange(n_chunks):
+            for x in range(chunk * width // n_chunks, (chunk + 1) * width // n_chunks):
+                here, acc = cost[y, x], total[y, x]
+                for k in range(n_paths):
+                    dy, dx = dirs[k, 0], dirs[k, 1]
+                    px = x - dx
+                    cur = ring[k, slot, x]
+                    if s < abs(dy) or px < 0 or px >= width:
+                        best = here[0]
+                        for d in range(n):
+                            cur[d] = here[d]
+                            best = min(best, here[d])
+                            acc[d] += here[d]
+                    else:
+                        back = (s - abs(dy)) % 3
+                        prev, lowest, c = ring[k, back, px], low[k, back, px], steps[k, y, x]
+                        c1, jump = c * p1, lowest + c * cap
+                        cur[0] = here[0] + min(min(prev[0], prev[1] + c1), jump) - lowest
+                        cur[n - 1] = here[n - 1] + min(min(prev[n - 1], prev[n - 2] + c1), jump) - lowest
+                        for d in range(1, n - 1):
+                            cur[d] = (
+                                here[d] + min(min(prev[d], min(prev[d - 1], prev[d + 1]) + c1), jump) - lowest
+                            )
+                        best = cur[0]
+                        for d in range(n):
+                            best = min(best, cur[d])
+                            acc[d] += cur[d]
+                    low[k, slot, x] = best
+                if winners.shape[0] > 0:
+                    best_d = 0
+                    for d in range(1, n):
+                        if acc[d] < acc[best_d]:
+                            best_d = d
+                    winners[y, x] = best_d
 
 
 @register("sgm", init=None, grid_only=True)
