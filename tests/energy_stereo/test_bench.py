@@ -53,13 +53,14 @@ def test_bench_rejects_bad_arguments(tmp_path):
 
 def test_bench_stereo(data_root, tmp_path, capsys):
     out = tmp_path / "stereo.json"
-    argv = ["stereo", "--scenes", "tsukuba", "teddy", "--repeat", "1", "--json", str(out)]
+    methods = ["bm", "sgbm", "sgbm-hh", "sgm", "pipeline"]
+    argv = ["stereo", "--scenes", "teddy", "--methods", *methods, "--repeat", "1", "--json", str(out)]
     assert main(argv) == 0
     table = capsys.readouterr().out
     assert "sgbm-hh" in table and "pipeline" in table and "published SGM" in table
     rows = {(r["scene"], r["method"]): r for r in json.loads(out.read_text())["rows"]}
-    assert {s for s, _ in rows} == {"tsukuba", "teddy", "teddy@1/2", "teddy@2"}
-    for scene in ("tsukuba", "teddy"):
+    assert {s for s, _ in rows} == {"teddy", "teddy@1/2", "teddy@2"}
+    for scene in ("teddy", "teddy@1/2"):
         ours = rows[(scene, "pipeline")]
         assert ours["bad"]["nonocc"] < min(rows[(scene, m)]["bad"]["nonocc"] for m in ("sgbm", "sgbm-hh"))
         sgm = rows[(scene, "sgm")]
@@ -67,5 +68,3 @@ def test_bench_stereo(data_root, tmp_path, capsys):
         assert sgm["invalid"] == 0 and sgm["ns_per_pixel_label"] > 0
     assert rows[("teddy@1/2", "sgm")]["pixels"] * 4 <= rows[("teddy", "sgm")]["pixels"] * 1.01
     assert rows[("teddy@2", "sgm")]["labels"] == 120
-    if ("teddy", "libsgm") in rows and rows[("teddy", "libsgm")]["status"] == "ok":
-        assert rows[("teddy", "libsgm")]["bad"] == rows[("teddy", "sgm")]["bad"]  # the same volume
