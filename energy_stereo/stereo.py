@@ -158,7 +158,7 @@ def compute_disparity(
        pixels stay ``inf``.
 
     With the defaults this scores 2.0 / 0.9 / 7.8 / 3.1 % bad pixels (> 1 px, non-occluded) on
-    Middlebury tsukuba / venus / teddy / cones in about 2 s per pair (``energy-stereo bench
+    Middlebury tsukuba / venus / teddy / cones in about 1 s per pair (``energy-stereo bench
     stereo`` measures it beside OpenCV).
     """
     from solvers.sgm import aggregate
