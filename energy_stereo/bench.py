@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from ._text import number, table
 from .bench_stereo import STEREO_METHODS, StereoRow, bench_stereo, format_stereo_rows
 from .energy import Problem, evaluate
 from .errors import InputError
@@ -378,18 +379,6 @@ def _median_or_none(values: Sequence[float | None]) -> float | None:
     return None if any(v is None for v in values) else _median(values)  # type: ignore[arg-type]
 
 
-def _table(head: list[str], body: list[list[str]]) -> str:
-    table = [head, *body]
-    widths = [max(len(row[i]) for row in table) for i in range(len(head))]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in table]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(lines)
-
-
-def _num(value: float | None, fmt: str) -> str:
-    return "-" if value is None else format(value, fmt)
-
-
 def format_message_rows(rows: Sequence[MessageRow]) -> str:
     """``bench messages`` as a plain-text table."""
     head = [
@@ -418,22 +407,22 @@ def format_message_rows(rows: Sequence[MessageRow]) -> str:
                 r.energy_name,
                 r.method,
                 f"{r.energy:,}",
-                _num(r.bound, ",.1f"),
-                _num(None if r.gap is None else 100 * r.gap, ".3f"),
+                number(r.bound, ",.1f"),
+                number(None if r.gap is None else 100 * r.gap, ".3f"),
                 str(r.iterations),
                 f"{r.seconds:.2f}",
                 f"{r.seconds_per_iteration:.4f}",
-                _num(r.seconds_to_1pct, ".2f"),
-                _num(r.seconds_to_01pct, ".2f"),
+                number(r.seconds_to_1pct, ".2f"),
+                number(r.seconds_to_01pct, ".2f"),
                 shares,
                 "/".join(f"{r.bad[k]:.2f}" for k in ("nonocc", "all", "disc") if k in r.bad),
-                _num(r.library_energy, ","),
-                _num(r.library_seconds, ".1f"),
-                _num(r.ratio_to_library, ".2f"),
+                number(r.library_energy, ","),
+                number(r.library_seconds, ".1f"),
+                number(r.ratio_to_library, ".2f"),
                 r.status,
             ]
         )
-    return _table(head, body)
+    return table([head, *body])
 
 
 def format_rows(rows: Sequence[BenchRow]) -> str:
@@ -450,9 +439,9 @@ def format_rows(rows: Sequence[BenchRow]) -> str:
         "ratio at peer E",
         "status",
     ]
-    table = [head]
+    body = []
     for r in rows:
-        table.append(
+        body.append(
             [
                 r.energy_name,
                 r.method,
@@ -466,7 +455,7 @@ def format_rows(rows: Sequence[BenchRow]) -> str:
                 r.status + (f" ({r.note})" if r.note and r.status != "converged" else ""),
             ]
         )
-    return _table(head, table[1:])
+    return table([head, *body])
 
 
 BENCHMARKS: dict[str, Callable[..., list[Any]]] = {

@@ -225,6 +225,8 @@ def bench_stereo(
     if repeat < 1:
         raise InputError(f"repeat must be >= 1, got {repeat}")
     wanted = [m for m in methods if peers or m in ("sgm", "pipeline")]
+    from .bench import _has
+
     missing = [m for m in wanted if m == "libsgm" and not _has("c_libsgm")]
     runnable = [m for m in wanted if m not in missing]
     _warm(runnable)
@@ -276,59 +278,32 @@ def bench_stereo(
     return rows
 
 
-def _has(module: str) -> bool:
-    try:
-        __import__(module)
-    except ImportError:
-        return False
-    return True
-
-
 def format_stereo_rows(rows: Sequence[StereoRow]) -> str:
     """The benchmark table: one line per scene and method."""
-    head = [
-        "scene",
-        "method",
-        "seconds",
-        "x sgbm",
-        "x sgbm-hh",
-        "nonocc %",
-        "all %",
-        "disc %",
-        "holes %",
-        "ns/px/label",
-    ]
+    from ._text import number, table
 
-    def num(value: float | None, fmt: str) -> str:
-        return "-" if value is None else format(value, fmt)
-
+    head = ["scene", "method", "seconds", "x sgbm", "x sgbm-hh", "nonocc %", "all %", "disc %", "holes %"]
+    head.append("ns/px/label")
     body = []
     for r in rows:
         if r.status != "ok":
-            body.append([r.scene, r.method, r.status, "", "", "", "", "", "", r.note])
+            body.append([r.scene, r.method, r.status, *["-"] * 6, r.note])
             continue
         body.append(
             [
                 r.scene,
                 r.method,
-                num(r.seconds, ".3f"),
-                num(r.ratio_sgbm, ".2f"),
-                num(r.ratio_sgbm_hh, ".2f"),
-                num(r.bad.get("nonocc"), ".2f"),
-                num(r.bad.get("all"), ".2f"),
-                num(r.bad.get("disc"), ".2f"),
-                num(r.invalid, ".2f"),
-                num(r.ns_per_pixel_label, ".1f"),
+                number(r.seconds, ".3f"),
+                number(r.ratio_sgbm, ".2f"),
+                number(r.ratio_sgbm_hh, ".2f"),
+                number(r.bad.get("nonocc"), ".2f"),
+                number(r.bad.get("all"), ".2f"),
+                number(r.bad.get("disc"), ".2f"),
+                number(r.invalid, ".2f"),
+                number(r.ns_per_pixel_label, ".1f"),
             ]
         )
-    widths = [max(len(str(x[i])) for x in [head, *body]) for i in range(len(head))]
-    summary = _summary(rows)
-    lines = [
-        "  ".join(str(c).rjust(w) if i > 1 else str(c).ljust(w) for i, (c, w) in enumerate(zip(x, widths)))
-        for x in [head, *body]
-    ]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(lines + summary)
+    return "\n".join([table([head, *body]), *_summary(rows)])
 
 
 def _summary(rows: Sequence[StereoRow]) -> list[str]:

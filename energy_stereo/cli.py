@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from . import __version__
+from ._text import table as _table
 from .errors import EnergyStereoError, InputError
 
 PROG = "energy-stereo"
@@ -24,11 +25,12 @@ _SOLVE_DEFAULTS: dict[str, Any] = {}
 
 
 # --- helpers --------------------------------------------------------------------------------
-def _parse_options(pairs: Sequence[str]) -> dict[str, Any]:
+def _parse_options(pairs: Sequence[str], flag: str = "--option") -> dict[str, Any]:
+    """``KEY=VALUE`` pairs to a dict; values are JSON where they parse, strings otherwise."""
     options: dict[str, Any] = {}
     for pair in pairs:
         if "=" not in pair:
-            raise InputError(f"--option takes KEY=VALUE, got {pair!r}")
+            raise InputError(f"{flag} takes KEY=VALUE, got {pair!r}")
         key, raw = pair.split("=", 1)
         try:
             options[key] = json.loads(raw)
@@ -43,29 +45,6 @@ def _check_output(path: Path, suffixes: Sequence[str], what: str) -> None:
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise InputError(f"cannot write {path}: folder {folder} does not exist")
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return text == "-"
-    return True
-
-
-def _table(rows: list[list[str]]) -> str:
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    numeric = [all(_is_number(r[i]) for r in rows[1:]) for i in range(len(widths))]
-    lines = []
-    for n, row in enumerate(rows):
-        lines.append(
-            "  ".join(
-                c.rjust(w) if numeric[i] else c.ljust(w) for i, (c, w) in enumerate(zip(row, widths))
-            ).rstrip()
-        )
-        if n == 0:
-            lines.append("  ".join("-" * w for w in widths))
-    return "\n".join(lines)
 
 
 class _Progress:

@@ -7,8 +7,6 @@ import sys
 import time
 from typing import Any
 
-from .errors import InputError
-
 
 class _Bar:
     """Overall progress (and the current run's iterations when runs execute in this process),
@@ -49,22 +47,8 @@ class _Bar:
             print("\r" + " " * 150 + "\r", end="", file=sys.stderr, flush=True)
 
 
-def _energy(pairs: list[str]) -> dict[str, Any]:
-    import json
-
-    out: dict[str, Any] = {}
-    for pair in pairs:
-        if "=" not in pair:
-            raise InputError(f"--energy takes KEY=VALUE, got {pair!r}")
-        key, raw = pair.split("=", 1)
-        try:
-            out[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            out[key] = raw
-    return out
-
-
 def cmd_compare(args: argparse.Namespace) -> int:
+    from .cli import _parse_options
     from .compare import CompareConfig, run_compare
     from .report import table_rows, write_reports
 
@@ -76,7 +60,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         "workers": args.workers,
         "scheduler": args.scheduler,
         "data": args.data,
-        "energy": _energy(args.energy) if args.energy else None,
+        "energy": _parse_options(args.energy, "--energy") if args.energy else None,
         "figures": False if args.no_figures else None,
         "teaching": False if args.no_teaching else None,
     }
@@ -92,12 +76,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     paths = write_reports(result)
-    from .cli import _table
+    from ._text import table
     from .report import COLUMNS
 
     for scene in dict.fromkeys(r["scene"] for r in result.records):
         print(f"\n{scene}")
-        print(_table([COLUMNS, *table_rows(result, scene)]))
+        print(table([COLUMNS, *table_rows(result, scene)]))
     expected = len(config.scenes) * len(config.solvers)
     print(
         f"\n{len(result.records)} of {expected} runs ({result.skipped} already finished in {config.output})"

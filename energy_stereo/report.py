@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ._text import number
 from .compare import CompareResult, _case, load_disparity
 from .io import atomic_write_bytes
 
@@ -47,10 +48,6 @@ def _pyplot():
     return plt
 
 
-def _num(value: Any, fmt: str) -> str:
-    return "-" if value is None else format(value, fmt)
-
-
 def table_rows(result: CompareResult, scene: str) -> list[list[str]]:
     """The table of one scene: a row per solver (strings, ready to print)."""
     rows = []
@@ -60,14 +57,14 @@ def table_rows(result: CompareResult, scene: str) -> list[list[str]]:
             [
                 r["solver"],
                 str(r["energy"]["total"]),
-                _num(r["lower_bound"], ".1f"),
-                _num(None if r["gap"] is None else 100 * r["gap"], ".3f"),
+                number(r["lower_bound"], ".1f"),
+                number(None if r["gap"] is None else 100 * r["gap"], ".3f"),
                 f"{r['seconds']:.2f}",
                 str(r["iterations"]),
                 r["status"],
-                _num(bad.get("nonocc"), ".2f"),
-                _num(bad.get("all"), ".2f"),
-                _num(bad.get("disc"), ".2f"),
+                number(bad.get("nonocc"), ".2f"),
+                number(bad.get("all"), ".2f"),
+                number(bad.get("disc"), ".2f"),
             ]
         )
     return rows

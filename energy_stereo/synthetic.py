@@ -279,6 +279,18 @@ def look_rotation(yaw: float, pitch: float, roll: float = 0.0) -> np.ndarray:
     return ry @ rx @ rz
 
 
+def _board(texture, rotation, centre, cells, step, pattern, first):
+    """A board texture of ``cells`` (along u, v) of ``step`` each, centred at ``centre``; and
+    the world positions of its ``pattern`` points, the first at ``(first, first)`` cells."""
+    u_axis, v_axis = rotation[:, 0], rotation[:, 1]
+    width, height = cells[0] * step, cells[1] * step
+    origin = np.asarray(centre, float) - 0.5 * width * u_axis - 0.5 * height * v_axis
+    rect = Rect3D(tuple(origin), tuple(u_axis), tuple(v_axis), (width, height), texture)
+    gu, gv = np.meshgrid(np.arange(first, first + pattern[0]), np.arange(first, first + pattern[1]))
+    points = origin + (gu.reshape(-1, 1) * u_axis + gv.reshape(-1, 1) * v_axis) * step
+    return rect, points
+
+
 def chessboard_rect(
     pattern: tuple[int, int],
     square: float,
@@ -299,13 +311,7 @@ def chessboard_rect(
     inside = (su >= 1) & (su <= cols + 1) & (sv >= 1) & (sv <= rows + 1)
     dark = inside & ((su + sv) % 2 == 0)
     texture = np.where(dark, 20.0, 235.0)[..., None]
-    u_axis, v_axis = rotation[:, 0], rotation[:, 1]
-    width, height = n_u * square, n_v * square
-    origin = np.asarray(centre, float) - 0.5 * width * u_axis - 0.5 * height * v_axis
-    rect = Rect3D(tuple(origin), tuple(u_axis), tuple(v_axis), (width, height), texture)
-    gu, gv = np.meshgrid(np.arange(2, cols + 2), np.arange(2, rows + 2))
-    corners = origin + (gu.reshape(-1, 1) * u_axis + gv.reshape(-1, 1) * v_axis) * square
-    return rect, corners
+    return _board(texture, rotation, centre, (n_u, n_v), square, pattern, first=2)
 
 
 def circle_grid_rect(
@@ -325,13 +331,7 @@ def circle_grid_rect(
     fu, fv = iu / texels, iv / texels  # in spacing units; centres at 1 .. cols
     du, dv = fu - np.clip(np.rint(fu), 1, cols), fv - np.clip(np.rint(fv), 1, rows)
     texture = np.where(du * du + dv * dv <= 0.25**2, 20.0, 235.0)[..., None]
-    u_axis, v_axis = rotation[:, 0], rotation[:, 1]
-    width, height = n_u * spacing, n_v * spacing
-    origin = np.asarray(centre, float) - 0.5 * width * u_axis - 0.5 * height * v_axis
-    rect = Rect3D(tuple(origin), tuple(u_axis), tuple(v_axis), (width, height), texture)
-    gu, gv = np.meshgrid(np.arange(1, cols + 1), np.arange(1, rows + 1))
-    centres = origin + (gu.reshape(-1, 1) * u_axis + gv.reshape(-1, 1) * v_axis) * spacing
-    return rect, centres
+    return _board(texture, rotation, centre, (n_u, n_v), spacing, pattern, first=1)
 
 
 def textured_rect(

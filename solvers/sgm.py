@@ -151,6 +151,16 @@ def _advance(here, prev, lowest, c, kind, trunc, table, reach, cap, cur, out, v,
     return best
 
 
+@nb.njit(cache=True)
+def _first_argmin(values):  # pragma: no cover - compiled
+    """The first index of the smallest value (ties to the lowest label, as ``np.argmin``)."""
+    best = 0
+    for d in range(1, values.shape[0]):
+        if values[d] < values[best]:
+            best = d
+    return best
+
+
 @nb.njit(cache=True, fastmath=_FLAGS)
 def _start(here, cur):  # pragma: no cover - compiled
     """A path entering the image: ``cur = here``; returns ``min(cur)``."""
@@ -226,11 +236,7 @@ def _vertical(cost, dirs, steps, kind, trunc, table, reach, cap, total, winners)
                     for d in range(n):
                         acc[d] += cur[d]
                 if winners.shape[0] > 0:
-                    best = 0
-                    for d in range(1, n):
-                        if acc[d] < acc[best]:
-                            best = d
-                    winners[y, x] = best
+                    winners[y, x] = _first_argmin(acc)
 
 
 @nb.njit(cache=True, parallel=True, fastmath=_FLAGS)
@@ -304,11 +310,7 @@ def _vertical_p1p2(cost, dirs, steps, p1, cap, total, winners):  # pragma: no co
                             acc[d] += cur[d]
                     low[k, slot, x] = best
                 if winners.shape[0] > 0:
-                    best_d = 0
-                    for d in range(1, n):
-                        if acc[d] < acc[best_d]:
-                            best_d = d
-                    winners[y, x] = best_d
+                    winners[y, x] = _first_argmin(acc)
 
 
 @register("sgm", init=None, grid_only=True)
