@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from .errors import EnergyStereoError, InputError
 
 __all__ = [
     "BENCHMARK_SUITES",
@@ -262,7 +262,7 @@ class CompareConfig:
         for item in solvers_in:
             try:
                 solvers.append(parse_solver(item))
-            except (InputError, Exception) as exc:  # OptionError from get_solver too
+            except EnergyStereoError as exc:  # InputError, or OptionError from get_solver
                 errors.append(str(exc))
         for what, items in (("scene", [s.label for s in scenes]), ("solver", [s.label for s in solvers])):
             dupes = sorted({x for x in items if items.count(x) > 1})
@@ -563,17 +563,15 @@ def run_compare(
         say({"done": len(done), "total": len(tasks), "running": running, "record": done[record["key"]]})
 
     try:
-        if not pending:
-            pass
-        elif config.scheduler:
-            _run_dask(config.scheduler, pending, names, finished)
-        elif config.workers == 1:
+        if config.workers == 1 and not config.scheduler:
             for task in pending:
                 label = names[task["key"]]
                 cb = (lambda info, label=label: run_callback(label, info)) if run_callback else None
                 say({"done": len(done), "total": len(tasks), "running": [label], "record": None})
                 finished(execute_run(task, cb), [])
-        else:
+        elif pending and config.scheduler:
+            _run_dask(config.scheduler, pending, names, finished)
+        elif pending:
             _run_local(config.workers or os.cpu_count() or 1, pending, names, finished, run_callback)
     except KeyboardInterrupt:
         interrupted = True

@@ -89,7 +89,7 @@ def aggregate(problem: Problem, paths: int = 8, *, winners: np.ndarray | None = 
     cost = np.ascontiguousarray(problem.unary, dtype=work)
     total = np.empty_like(cost)
     args = (kind, np.float32(trunc), table, reach, work(cap))
-    fast = 0 <= reach <= 1 and problem.n_labels >= 3  # Potts or P1/P2: the specialised kernels
+    fast = 0 <= reach <= 1 and problem.n_labels >= 2  # Potts or P1/P2: the specialised kernels
     p1 = table[0, 1] if reach == 1 else work(cap)
     # 1. the horizontal paths, rows in parallel; they initialise the total
     right, left = (_step_costs(problem, 0, dx).astype(work, copy=False) for dx in (1, -1))
@@ -126,25 +126,15 @@ _FLAGS = {"nnan", "nsz"}
 
 @nb.njit(cache=True, fastmath=_FLAGS)
 def _advance(here, prev, lowest, c, kind, trunc, table, reach, cap, cur, out, v, z):  # pragma: no cover
-    """One step of a path: ``cur = here + minconv(prev) - lowest``; returns ``min(cur)``.
-
-    ``here`` is the pixel's cost row. For Potts and SGM's P1/P2 term (reach 0 or 1) the
-    min-convolution is written out branch-free, which lets the compiler vectorise it."""
+    """One step of a path for a general V: ``cur = here + minconv(prev) - lowest``; returns
+    ``min(cur)``. (Potts and P1/P2 terms take the specialised ``*_p1p2`` kernels instead.)"""
     n = cur.shape[0]
-    if 0 <= reach <= 1 and n >= 2:
-        c1 = c * (table[0, 1] if reach == 1 else cap)
-        jump = lowest + c * cap
-        cur[0] = here[0] + min(min(prev[0], prev[1] + c1), jump) - lowest
-        for d in range(1, n - 1):
-            cur[d] = here[d] + min(min(prev[d], min(prev[d - 1], prev[d + 1]) + c1), jump) - lowest
-        cur[n - 1] = here[n - 1] + min(min(prev[n - 1], prev[n - 2] + c1), jump) - lowest
+    if reach >= 0:
+        min_convolve_window(prev, lowest, c, cap, table[0], reach, out)
     else:
-        if reach >= 0:
-            min_convolve_window(prev, lowest, c, cap, table[0], reach, out)
-        else:
-            min_convolve_from(prev, lowest, c, kind, trunc, table, out, v, z)
-        for d in range(n):
-            cur[d] = here[d] + out[d] - lowest
+        min_convolve_from(prev, lowest, c, kind, trunc, table, out, v, z)
+    for d in range(n):
+        cur[d] = here[d] + out[d] - lowest
     best = cur[0]
     for d in range(1, n):
         best = min(best, cur[d])

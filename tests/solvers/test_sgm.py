@@ -68,3 +68,14 @@ def test_sgm_solver():
     assert np.array_equal(solve(flat, "sgm").labels, solve(flat, "wta").labels)
     with pytest.raises(OptionError, match="paths"):
         solve(problem, "sgm", paths=6)
+
+
+@pytest.mark.parametrize("smoothness", [sgm_penalties(2, 3, 11), Smoothness.potts()])
+def test_two_labels_take_the_specialised_kernels_exactly(smoothness):
+    rng = np.random.default_rng(7)
+    for neighborhood in (4, 8):
+        problem = random_grid_problem(rng, (5, 6), 2, smoothness, neighborhood)
+        for paths in (4, 8, 16):
+            np.testing.assert_allclose(
+                aggregate(problem, paths), reference_aggregate(problem, paths), rtol=1e-5
+            )
