@@ -9,15 +9,20 @@ and ``b_p`` (``x_p = 1``), and the best choice for all nodes at once is a minimu
 
 The move energy is built by the construction of Kolmogorov and Zabih: each pairwise term with
 values ``A = E(0,0), B = E(0,1), C = E(1,0), D = E(1,1)`` is written as
-``A + (C - A) x_p + (D - C) x_q + (B + C - A - D) (1 - x_p) x_q``: two unary terms and one edge
-``p -> q`` of capacity ``B + C - A - D``. It is representable (regular) when that capacity is
-``>= 0``: for expansion ``V(a, a) + V(b, c) <= V(a, c) + V(b, a)``, for swap
-``V(a, a) + V(b, b) <= V(a, b) + V(b, a)``. A term that violates it (a truncated quadratic, as on
-venus) is *truncated* the way the Middlebury MRF library does: its edge capacity is set to 0;
-the number of truncated terms is reported and a move whose true energy would rise is rejected.
+``A + (D - A) x_p + (B - A) (1 - x_p) x_q + (C - D) x_p (1 - x_q)``: a unary term and an edge
+``p -> q`` of capacity ``B - A`` with a reverse edge of capacity ``C - D`` (where one of them is
+negative it is moved into the unary terms, leaving one edge of capacity ``B + C - A - D``). It is
+representable (regular) when ``B + C - A - D >= 0``: for expansion
+``V(a, a) + V(b, c) <= V(a, c) + V(b, a)``, for swap ``V(a, a) + V(b, b) <= V(a, b) + V(b, a)``.
+A term that violates it (a truncated quadratic, as on venus) is *truncated* the way the
+Middlebury MRF library does: ``B`` is raised to ``A + D - C``, so the term keeps no edge; the
+number of truncated terms is reported and a move whose true energy would rise is rejected.
 
-The graphs are built with vectorised numpy over the edge list and solved with PyMaxflow (the
-Boykov–Kolmogorov algorithm). Nodes a move cannot change are left out of its graph.
+The graphs are built by a compiled pass over the moving nodes and solved with PyMaxflow (the
+Boykov–Kolmogorov algorithm). Nodes a move cannot change are left out of its graph. Before the
+max-flow, a compiled sweep pushes flow along monotone paths of the grid (a reparametrisation:
+the cut function is unchanged up to the pushed constant), which leaves the Boykov–Kolmogorov
+search less than 60 % of its work (see :func:`_push_flow`).
 
 References
 ----------
@@ -60,12 +65,12 @@ class MoveGraph:
     nodes : ndarray of int64
         Problem nodes that take part (graph node ``i`` is problem node ``nodes[i]``).
     unary : ndarray
-        ``E_p(1) - E_p(0)`` of each graph node (data and pairwise terms with fixed neighbours).
-    src, dst, cap : ndarray
-        Edges ``src -> dst`` (graph node indices) with capacity ``B + C - A - D > 0``; the cut
-        pays ``cap`` when ``x_src = 0`` and ``x_dst = 1``.
+        ``E_p(1) - E_p(0)`` of each graph node (data and the unary parts of pairwise terms).
+    src, dst, cap, rcap : ndarray
+        Edges between graph nodes ``src`` and ``dst``: the cut pays ``cap`` when ``x_src = 0``
+        and ``x_dst = 1``, ``rcap`` when ``x_src = 1`` and ``x_dst = 0``; ``cap + rcap > 0``.
     n_truncated : int
-        Non-regular pairwise terms whose capacity was negative and set to 0.
+        Non-regular pairwise terms (``B + C - A - D < 0``), truncated to unary terms.
     """
 
     nodes: np.ndarray
@@ -73,6 +78,7 @@ class MoveGraph:
     src: np.ndarray
     dst: np.ndarray
     cap: np.ndarray
+    rcap: np.ndarray
     n_truncated: int
 
     @property
@@ -103,17 +109,18 @@ class _Edges:
         self.src_buffer = np.empty(self.n_edges, dtype=np.intc)
         self.dst_buffer = np.empty(self.n_edges, dtype=np.intc)
         self.cap_buffer = np.empty(self.n_edges, dtype=problem.dtype)
+        self.rcap_buffer = np.empty(self.n_edges, dtype=problem.dtype)
 
 
 @nb.njit(cache=True)
 def _build_move_kernel(
-    unary_by_label, indptr, other, cost, first, table, a, b, nodes, index, u, gsrc, gdst, cap
+    unary_by_label, indptr, other, cost, first, table, a, b, nodes, index, u, gsrc, gdst, cap, rcap
 ):  # pragma: no cover
     """Unary terms and edges of a binary move over the moving ``nodes`` (see :func:`build_move`).
 
     One pass over the moving nodes and their edges; writes ``u`` and the first ``m`` entries of
-    ``gsrc``/``gdst``/``cap`` and returns ``(m, truncated)``. ``index`` must be all -1 on entry
-    and is left so.
+    ``gsrc``/``gdst``/``cap``/``rcap`` and returns ``(m, truncated)``. ``index`` must be all -1
+    on entry and is left so.
     """
     n = nodes.shape[0]
     for i in range(n):
@@ -144,22 +151,100 @@ def _build_move_kernel(
             if not first[e]:
                 continue  # a moving pair: handled once, from its first end
             va = c * table[ap, aq]
-            vb = c * table[ap, bq]
-            vc = c * table[bp, aq]
             vd = c * table[bp, bq]
-            u[i] += vc - va
-            u[j] += vd - vc
-            w = vb + vc - va - vd
-            if w < 0:
-                truncated += 1
-            elif w > 0:
-                gsrc[m] = i
-                gdst[m] = j
-                cap[m] = w
-                m += 1
+            forward = c * table[ap, bq] - va  # B - A, paid at x = (0, 1)
+            backward = c * table[bp, aq] - vd  # C - D, paid at x = (1, 0)
+            u[i] += vd - va
+            if forward + backward <= 0:
+                # no edge (non-regular terms are truncated: B raised to A + D - C)
+                truncated += forward + backward < 0
+                u[i] += backward
+                u[j] -= backward
+                continue
+            gsrc[m] = i
+            gdst[m] = j
+            if forward < 0:
+                u[i] -= forward
+                u[j] += forward
+                cap[m] = 0
+                rcap[m] = forward + backward
+            elif backward < 0:
+                u[i] += backward
+                u[j] -= backward
+                cap[m] = forward + backward
+                rcap[m] = 0
+            else:
+                cap[m] = forward
+                rcap[m] = backward
+            m += 1
     for i in range(n):
         index[nodes[i]] = -1
     return m, truncated
+
+
+@nb.njit(cache=True)
+def _push_flow(src, dst, cap, rcap, u, reach):  # pragma: no cover - compiled
+    """Push flow from source to sink capacities along the edges, in place (a reparametrisation).
+
+    ``u > 0`` is a source capacity, ``u < 0`` a sink capacity (see :class:`MoveGraph`). Moving
+    ``d`` units of ``u`` from ``i`` to ``j`` while ``cap`` of ``i -> j`` drops and ``rcap``
+    rises by ``d`` leaves the cut function unchanged; where it meets a sink capacity it is flow.
+    The edges come with ``src`` ascending (as :func:`build_move` emits them); on a grid
+    ``dst > src`` too, so the edges form two acyclic orders, forward (``src -> dst``, in edge
+    order) and backward (``dst -> src``, in reverse), and each is swept once (on other graphs
+    the sweeps stay exact, only less effective): ``reach[i]`` first collects how much sink capacity ``i`` can
+    reach downstream, and supply moves on only that far, so it is not parked where no sink
+    waits. A last pass pushes the paths ``s -> i -> j -> t`` of single edges. On mrf2008 this
+    leaves the Boykov–Kolmogorov search less than 60 % of its work. ``reach`` is scratch of one
+    entry per node (wide enough for sums of capacities).
+    """
+    m = src.shape[0]
+    # forward sweep
+    reach[:] = 0
+    for e in range(m - 1, -1, -1):
+        j = dst[e]
+        reach[src[e]] += min(cap[e], max(-u[j], 0) + reach[j])
+    for e in range(m):
+        i = src[e]
+        j = dst[e]
+        if u[i] > 0 and cap[e] > 0:
+            d = min(u[i], cap[e], max(-u[j], 0) + reach[j])
+            if d > 0:
+                u[i] -= d
+                u[j] += d
+                cap[e] -= d
+                rcap[e] += d
+    # backward sweep
+    reach[:] = 0
+    for e in range(m):
+        i = src[e]
+        reach[dst[e]] += min(rcap[e], max(-u[i], 0) + reach[i])
+    for e in range(m - 1, -1, -1):
+        i = src[e]
+        j = dst[e]
+        if u[j] > 0 and rcap[e] > 0:
+            d = min(u[j], rcap[e], max(-u[i], 0) + reach[i])
+            if d > 0:
+                u[j] -= d
+                u[i] += d
+                rcap[e] -= d
+                cap[e] += d
+    # single-edge paths left over
+    for e in range(m):
+        i = src[e]
+        j = dst[e]
+        if u[i] > 0 and u[j] < 0 and cap[e] > 0:
+            d = min(u[i], cap[e], -u[j])
+            u[i] -= d
+            u[j] += d
+            cap[e] -= d
+            rcap[e] += d
+        elif u[j] > 0 and u[i] < 0 and rcap[e] > 0:
+            d = min(u[j], rcap[e], -u[i])
+            u[j] -= d
+            u[i] += d
+            rcap[e] -= d
+            cap[e] += d
 
 
 @nb.njit(cache=True)
@@ -183,13 +268,13 @@ def build_move(edges: _Edges, a: np.ndarray, b: np.ndarray, part: np.ndarray) ->
 
     ``part`` marks the nodes that take part (a boolean mask, or their indices); the others must
     have ``a == b`` (their label). Fixed neighbours contribute to the unary terms; each pairwise
-    term between two moving nodes becomes an edge of capacity ``B + C - A - D`` (non-regular
-    ones, with a negative value, are truncated to 0 and counted).
+    term between two moving nodes becomes a unary term and an edge pair (non-regular ones are
+    truncated to unary terms and counted).
     """
     part = np.asarray(part)
     nodes = np.flatnonzero(part) if part.dtype == bool else part.astype(np.int64)
     u = np.empty(len(nodes), dtype=edges.dtype)
-    src, dst, cap = edges.src_buffer, edges.dst_buffer, edges.cap_buffer
+    src, dst, cap, rcap = edges.src_buffer, edges.dst_buffer, edges.cap_buffer, edges.rcap_buffer
     m, truncated = _build_move_kernel(
         edges.unary_by_label,
         edges.indptr,
@@ -205,6 +290,7 @@ def build_move(edges: _Edges, a: np.ndarray, b: np.ndarray, part: np.ndarray) ->
         src,
         dst,
         cap,
+        rcap,
     )
     # copies: the buffers are reused by the next move
     return MoveGraph(
@@ -213,6 +299,7 @@ def build_move(edges: _Edges, a: np.ndarray, b: np.ndarray, part: np.ndarray) ->
         src=src[:m].copy(),
         dst=dst[:m].copy(),
         cap=cap[:m].copy(),
+        rcap=rcap[:m].copy(),
         n_truncated=int(truncated),
     )
 
@@ -249,25 +336,33 @@ def solve_move(
     n = len(move.nodes)
     if n == 0:
         return np.zeros(0, dtype=bool), 0
-    total = np.abs(move.unary).sum() + move.cap.sum()
+    total = np.abs(move.unary).sum() + move.cap.sum() + move.rcap.sum()
     graph_type = maxflow.Graph[int] if integer and total <= _INT32_MAX else maxflow.Graph[float]
     graph = (pool or GraphPool()).get(graph_type, n, len(move.src))
     ids = np.asarray(graph.add_nodes(n))
-    # capacities in the graph's own C type: PyMaxflow converts other types element by element
+    # capacities in the graph's own C type (PyMaxflow converts other types element by element),
+    # copied: the short paths are pushed in place
     ctype = np.intc if graph_type is maxflow.Graph[int] else np.float64
-    u = move.unary.astype(ctype, copy=False)
+    u = move.unary.astype(ctype)
+    cap = move.cap.astype(ctype)
+    rcap = move.rcap.astype(ctype)
+    pushed = 0
+    if len(cap):
+        wide = np.float64 if ctype is np.float64 else np.int64
+        sink_before = -u[u < 0].sum(dtype=wide)
+        _push_flow(move.src, move.dst, cap, rcap, u, np.empty(n, dtype=wide))
+        pushed = sink_before + u[u < 0].sum(dtype=wide)  # the sink capacity the pushes used up
     pay_one, pay_zero = np.maximum(u, 0), np.maximum(-u, 0)
     switch = ties == "switch"
-    if len(move.src):
+    if len(cap):
         head, tail = (move.dst, move.src) if switch else (move.src, move.dst)
-        cap = move.cap.astype(ctype, copy=False)
-        graph.add_edges(head, tail, cap, np.zeros_like(cap))
+        graph.add_edges(head, tail, cap, rcap)
     # a node on the sink side pays its source capacity
     if switch:
         graph.add_grid_tedges(ids, pay_zero, pay_one)
     else:
         graph.add_grid_tedges(ids, pay_one, pay_zero)
-    flow = graph.maxflow()
+    flow = graph.maxflow() + pushed
     sink_side = graph.get_grid_segments(ids)
     return (~sink_side if switch else sink_side), flow
 

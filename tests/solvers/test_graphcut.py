@@ -11,7 +11,7 @@ from helpers import brute_force, random_grid_problem
 
 from energy_stereo import Problem, Smoothness, evaluate, mrf2008, mrf2008_reference
 from solvers import solve
-from solvers.graphcut import TIES, _Edges, build_move, solve_move
+from solvers.graphcut import TIES, MoveGraph, _Edges, build_move, solve_move
 
 
 def apply_move(labels, move, a, b, x):
@@ -75,12 +75,59 @@ def networkx_min_cut(move):
             g.add_edge("s", i, capacity=int(u))  # cut when x_i = 1 (sink side)
         elif u < 0:
             g.add_edge(i, "t", capacity=int(-u))  # cut when x_i = 0 (source side)
-    for s, d, c in zip(move.src, move.dst, move.cap):
-        cap = g[s][d]["capacity"] + int(c) if g.has_edge(s, d) else int(c)
-        g.add_edge(int(s), int(d), capacity=cap)
+    for s, d, c, r in zip(move.src, move.dst, move.cap, move.rcap):
+        for head, tail, value in ((int(s), int(d), int(c)), (int(d), int(s), int(r))):
+            if value:
+                old = g[head][tail]["capacity"] if g.has_edge(head, tail) else 0
+                g.add_edge(head, tail, capacity=old + value)
     g.add_nodes_from(["s", "t"])
     value, _ = nx.minimum_cut(g, "s", "t")
     return value
+
+
+def brute_force_cut(move):
+    """min_x of the move's cut function, and the set of its minimisers."""
+    values = {}
+    for bits in itertools.product((0, 1), repeat=len(move.nodes)):
+        x = np.array(bits)
+        value = (move.unary * x).sum() - move.unary[move.unary < 0].sum()
+        value += (move.cap * (1 - x[move.src]) * x[move.dst]).sum()
+        value += (move.rcap * x[move.src] * (1 - x[move.dst])).sum()
+        values[bits] = value
+    best = min(values.values())
+    return best, {bits for bits, v in values.items() if v == best}
+
+
+@pytest.mark.parametrize("ties", TIES)
+@pytest.mark.parametrize("ordered", [True, False])
+def test_pushed_flow_keeps_the_cut(ties, ordered):
+    """The flow pushed before the max-flow changes neither the cut nor the flow value.
+
+    Random graphs, with edges in the grid's order (``src`` ascending, ``dst > src``) and in any
+    order, where the sweeps' reach estimates are wrong; the tie rule picks the largest (switch)
+    or smallest (keep) set of nodes on the ``b`` side among all minimum cuts.
+    """
+    rng = np.random.default_rng(7 + ordered)
+    for _ in range(40):
+        n = int(rng.integers(2, 9))
+        pairs = [(i, j) for i in range(n) for j in range(i + 1, n) if rng.random() < 0.5]
+        if not ordered:
+            pairs = [(j, i) if rng.random() < 0.5 else (i, j) for i, j in pairs]
+            pairs = [pairs[k] for k in rng.permutation(len(pairs))]
+        src = np.array([i for i, _ in pairs], dtype=np.intc)
+        dst = np.array([j for _, j in pairs], dtype=np.intc)
+        cap = rng.integers(0, 6, len(pairs)).astype(np.int32)
+        rcap = rng.integers(0, 6, len(pairs)).astype(np.int32)
+        keep = cap + rcap > 0
+        move = MoveGraph(
+            np.arange(n), rng.integers(-8, 9, n).astype(np.int32), src[keep], dst[keep], cap[keep], rcap[keep], 0
+        )
+        best, minimisers = brute_force_cut(move)
+        x, flow = solve_move(move, True, ties=ties)
+        assert flow == best
+        assert tuple(x.astype(int)) in minimisers
+        pick = max if ties == "switch" else min
+        assert x.sum() == pick(sum(bits) for bits in minimisers)
 
 
 @pytest.mark.parametrize(
