@@ -120,7 +120,13 @@ def test_pushed_flow_keeps_the_cut(ties, ordered):
         rcap = rng.integers(0, 6, len(pairs)).astype(np.int32)
         keep = cap + rcap > 0
         move = MoveGraph(
-            np.arange(n), rng.integers(-8, 9, n).astype(np.int32), src[keep], dst[keep], cap[keep], rcap[keep], 0
+            np.arange(n),
+            rng.integers(-8, 9, n).astype(np.int32),
+            src[keep],
+            dst[keep],
+            cap[keep],
+            rcap[keep],
+            0,
         )
         best, minimisers = brute_force_cut(move)
         x, flow = solve_move(move, True, ties=ties)
