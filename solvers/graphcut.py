@@ -54,6 +54,7 @@ from ._base import Outcome, Run, register
 __all__ = ["GraphPool", "MoveGraph", "build_move", "solve_move"]
 
 _INT32_MAX = np.iinfo(np.int32).max
+_UINT32_MAX = np.iinfo(np.uint32).max
 
 
 @dataclass(frozen=True)
@@ -98,18 +99,26 @@ class _Edges:
         # labels-first (L, N) in its own dtype: a move reads two labels of every node, and along
         # smooth labellings this streams two rows instead of the whole (N, L) volume
         self.unary_by_label = np.ascontiguousarray(problem.unary_flat().T)
-        self.dtype = problem.dtype
         self.n_nodes = problem.n_nodes
         self.n_edges = problem.n_edges
         self.integer = problem.is_integer
+        # the moves' terms in 32-bit integers where no term can exceed them (less to write and
+        # copy, and already PyMaxflow's C type): a unary term gathers two data costs and at most
+        # 4 c max|V| per edge of its node, an edge at most 4 c max|V|
+        self.dtype = problem.dtype
+        if self.integer and self.n_edges:
+            term = 4 * int(np.abs(self.cost).max()) * int(np.abs(self.table).max())
+            data = 2 * int(np.abs(self.unary_by_label).max(initial=0))
+            if data + term * int(np.diff(indptr).max()) <= _INT32_MAX:
+                self.dtype = np.dtype(np.int32)
         self.index = np.full(problem.n_nodes, -1, dtype=np.int64)  # scratch, kept all -1
         self.pending = np.full(problem.n_nodes, -1, dtype=np.int64)  # scratch, kept all -1
         # scratch for the edges of a move (allocated once: fresh pages cost more than the work)
         # C ints: PyMaxflow converts anything else element by element (2x slower to add)
         self.src_buffer = np.empty(self.n_edges, dtype=np.intc)
         self.dst_buffer = np.empty(self.n_edges, dtype=np.intc)
-        self.cap_buffer = np.empty(self.n_edges, dtype=problem.dtype)
-        self.rcap_buffer = np.empty(self.n_edges, dtype=problem.dtype)
+        self.cap_buffer = np.empty(self.n_edges, dtype=self.dtype)
+        self.rcap_buffer = np.empty(self.n_edges, dtype=self.dtype)
 
 
 @nb.njit(cache=True)
@@ -196,7 +205,7 @@ def _push_flow(src, dst, cap, rcap, u, reach):  # pragma: no cover - compiled
     reach downstream, and supply moves on only that far, so it is not parked where no sink
     waits. A last pass pushes the paths ``s -> i -> j -> t`` of single edges. On mrf2008 this
     leaves the Boykov–Kolmogorov search less than 60 % of its work. ``reach`` is scratch of one
-    entry per node (wide enough for sums of capacities).
+    entry per node, in a type that holds the sum of all capacities.
     """
     m = src.shape[0]
     # forward sweep
@@ -263,6 +272,12 @@ def _changed_nodes(nodes, x, a, b, labels):  # pragma: no cover - compiled
     return take[:count], values[:count]
 
 
+def _unsigned(index: np.ndarray) -> np.ndarray:
+    """Non-negative indices as uint32 (a view of C ints), so compiled loops skip wraparound checks."""
+    index = np.asarray(index)
+    return index.view(np.uint32) if index.dtype == np.intc else index.astype(np.uint32)
+
+
 def build_move(edges: _Edges, a: np.ndarray, b: np.ndarray, part: np.ndarray) -> MoveGraph:
     """The graph of the binary move where node ``p`` chooses ``a[p]`` (0) or ``b[p]`` (1).
 
@@ -284,7 +299,7 @@ def build_move(edges: _Edges, a: np.ndarray, b: np.ndarray, part: np.ndarray) ->
         edges.table,
         a,
         b,
-        nodes,
+        _unsigned(nodes) if edges.n_nodes <= _UINT32_MAX else nodes,
         edges.index,
         u,
         src,
@@ -350,7 +365,9 @@ def solve_move(
     if len(cap):
         wide = np.float64 if ctype is np.float64 else np.int64
         sink_before = -u[u < 0].sum(dtype=wide)
-        _push_flow(move.src, move.dst, cap, rcap, u, np.empty(n, dtype=wide))
+        # unsigned indices (no wraparound checks); reach sums capacities, so it fits the C type
+        src, dst = (_unsigned(ends) for ends in (move.src, move.dst))
+        _push_flow(src, dst, cap, rcap, u, np.empty(n, dtype=ctype))
         pushed = sink_before + u[u < 0].sum(dtype=wide)  # the sink capacity the pushes used up
     pay_one, pay_zero = np.maximum(u, 0), np.maximum(-u, 0)
     switch = ties == "switch"
