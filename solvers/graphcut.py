@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import maxflow
 import numba as nb
@@ -51,7 +51,7 @@ from energy_stereo.errors import OptionError
 
 from ._base import Outcome, Run, register
 
-__all__ = ["GraphPool", "MoveGraph", "build_move", "solve_move"]
+__all__ = ["GraphPool", "MoveGraph", "build_move", "push_flow", "solve_move"]
 
 _INT32_MAX = np.iinfo(np.int32).max
 _UINT32_MAX = np.iinfo(np.uint32).max
@@ -338,48 +338,67 @@ class GraphPool:
         return graph
 
 
+def _capacity_type(move: MoveGraph, integer: bool) -> type:
+    """PyMaxflow's C type for a move: ints where every capacity and the flow fit, else doubles."""
+    if not integer:
+        return np.float64
+    total = np.abs(move.unary).sum() + move.cap.sum() + move.rcap.sum()
+    return np.intc if total <= _INT32_MAX else np.float64
+
+
+def push_flow(move: MoveGraph, integer: bool) -> tuple[MoveGraph, int | float]:
+    """The move's residual graph after flow is pushed along monotone paths, and that flow.
+
+    The residual graph has the same cut function as ``move`` less the returned constant (see
+    :func:`_push_flow`), so :func:`solve_move` finds the same cut on it, and its max-flow plus
+    the constant is the max-flow of ``move``. Its terms are in the C type PyMaxflow will use.
+    """
+    ctype = _capacity_type(move, integer)
+    u = move.unary.astype(ctype)
+    if not len(move.src):
+        return replace(move, unary=u), 0
+    cap = move.cap.astype(ctype)
+    rcap = move.rcap.astype(ctype)
+    # pushes never raise the total, so the residual graph keeps the type; reach sums
+    # capacities, so it fits it too
+    wide = np.float64 if ctype is np.float64 else np.int64
+    sink_before = -u[u < 0].sum(dtype=wide)
+    _push_flow(_unsigned(move.src), _unsigned(move.dst), cap, rcap, u, np.empty(len(u), dtype=ctype))
+    pushed = sink_before + u[u < 0].sum(dtype=wide)  # the sink capacity the pushes used up
+    return replace(move, unary=u, cap=cap, rcap=rcap), pushed
+
+
 def solve_move(
     move: MoveGraph, integer: bool, *, ties: str = "switch", pool: GraphPool | None = None
 ) -> tuple[np.ndarray, int | float]:
-    """Minimum cut of a move graph: ``x`` (True = take ``b``) and the max-flow value.
+    """Minimum cut of a move graph by PyMaxflow: ``x`` (True = take ``b``) and the max-flow value.
 
     Where several cuts are minimal, ``ties="switch"`` returns the one that moves every undecided
     node to ``b`` (as GCO does), ``ties="keep"`` the one that keeps ``a`` (as the Middlebury MRF
     library does). The Boykov–Kolmogorov code labels undecided nodes with the source side, so
     "switch" solves the mirrored graph (``x' = 1 - x``: terminals and edge directions swapped).
+    The moves of the solvers first go through :func:`push_flow`.
     """
     n = len(move.nodes)
     if n == 0:
         return np.zeros(0, dtype=bool), 0
-    total = np.abs(move.unary).sum() + move.cap.sum() + move.rcap.sum()
-    graph_type = maxflow.Graph[int] if integer and total <= _INT32_MAX else maxflow.Graph[float]
+    ctype = _capacity_type(move, integer)
+    graph_type = maxflow.Graph[int] if ctype is np.intc else maxflow.Graph[float]
     graph = (pool or GraphPool()).get(graph_type, n, len(move.src))
     ids = np.asarray(graph.add_nodes(n))
-    # capacities in the graph's own C type (PyMaxflow converts other types element by element),
-    # copied: the short paths are pushed in place
-    ctype = np.intc if graph_type is maxflow.Graph[int] else np.float64
-    u = move.unary.astype(ctype)
-    cap = move.cap.astype(ctype)
-    rcap = move.rcap.astype(ctype)
-    pushed = 0
-    if len(cap):
-        wide = np.float64 if ctype is np.float64 else np.int64
-        sink_before = -u[u < 0].sum(dtype=wide)
-        # unsigned indices (no wraparound checks); reach sums capacities, so it fits the C type
-        src, dst = (_unsigned(ends) for ends in (move.src, move.dst))
-        _push_flow(src, dst, cap, rcap, u, np.empty(n, dtype=ctype))
-        pushed = sink_before + u[u < 0].sum(dtype=wide)  # the sink capacity the pushes used up
+    # capacities in the graph's own C type: PyMaxflow converts other types element by element
+    u = move.unary.astype(ctype, copy=False)
     pay_one, pay_zero = np.maximum(u, 0), np.maximum(-u, 0)
     switch = ties == "switch"
-    if len(cap):
+    if len(move.src):
         head, tail = (move.dst, move.src) if switch else (move.src, move.dst)
-        graph.add_edges(head, tail, cap, rcap)
+        graph.add_edges(head, tail, move.cap.astype(ctype, copy=False), move.rcap.astype(ctype, copy=False))
     # a node on the sink side pays its source capacity
     if switch:
         graph.add_grid_tedges(ids, pay_zero, pay_one)
     else:
         graph.add_grid_tedges(ids, pay_one, pay_zero)
-    flow = graph.maxflow() + pushed
+    flow = graph.maxflow()
     sink_side = graph.get_grid_segments(ids)
     return (~sink_side if switch else sink_side), flow
 
@@ -469,6 +488,7 @@ def _move_making(
         "truncated_terms": 0,
         "accepted_moves": 0,
         "build_seconds": 0.0,
+        "push_seconds": 0.0,
         "maxflow_seconds": 0.0,
         "update_seconds": 0.0,
     }
@@ -493,7 +513,9 @@ def _move_making(
         t0 = clock()
         move = build_move(edges, a, b, part)
         t1 = clock()
-        x, _ = solve_move(move, edges.integer, ties=ties, pool=pool)
+        residual, _ = push_flow(move, edges.integer)
+        t_push = clock()
+        x, _ = solve_move(residual, edges.integer, ties=ties, pool=pool)
         t2 = clock()
         stats["moves"] += 1
         stats["truncated_terms"] += move.n_truncated
@@ -508,7 +530,8 @@ def _move_making(
                 last_try[key] = stats["accepted_moves"]
                 success = True
         stats["build_seconds"] += t1 - t0
-        stats["maxflow_seconds"] += t2 - t1
+        stats["push_seconds"] += t_push - t1
+        stats["maxflow_seconds"] += t2 - t_push
         stats["update_seconds"] += clock() - t2
         if run.record(stats["moves"], labels.reshape(problem.shape), energy=energy):
             return None

@@ -11,7 +11,7 @@ from helpers import brute_force, random_grid_problem
 
 from energy_stereo import Problem, Smoothness, evaluate, mrf2008, mrf2008_reference
 from solvers import solve
-from solvers.graphcut import TIES, MoveGraph, _Edges, build_move, solve_move
+from solvers.graphcut import TIES, MoveGraph, _Edges, build_move, push_flow, solve_move
 
 
 def apply_move(labels, move, a, b, x):
@@ -101,7 +101,7 @@ def brute_force_cut(move):
 @pytest.mark.parametrize("ties", TIES)
 @pytest.mark.parametrize("ordered", [True, False])
 def test_pushed_flow_keeps_the_cut(ties, ordered):
-    """The flow pushed before the max-flow changes neither the cut nor the flow value.
+    """Pushing flow keeps the cut function (less the pushed constant) and the chosen cut.
 
     Random graphs, with edges in the grid's order (``src`` ascending, ``dst > src``) and in any
     order, where the sweeps' reach estimates are wrong; the tie rule picks the largest (switch)
@@ -129,11 +129,14 @@ def test_pushed_flow_keeps_the_cut(ties, ordered):
             0,
         )
         best, minimisers = brute_force_cut(move)
-        x, flow = solve_move(move, True, ties=ties)
-        assert flow == best
-        assert tuple(x.astype(int)) in minimisers
+        residual, pushed = push_flow(move, True)
+        assert brute_force_cut(residual) == (best - pushed, minimisers)
         pick = max if ties == "switch" else min
-        assert x.sum() == pick(sum(bits) for bits in minimisers)
+        for graph, constant in ((move, 0), (residual, pushed)):
+            x, flow = solve_move(graph, True, ties=ties)
+            assert flow + constant == best
+            assert tuple(x.astype(int)) in minimisers
+            assert x.sum() == pick(sum(bits) for bits in minimisers)
 
 
 @pytest.mark.parametrize(
