@@ -68,6 +68,30 @@ def test_each_move_is_optimal(kind, ties, neighborhood):
             assert base + flow - move.offset == got
 
 
+@pytest.mark.parametrize("kind", ["float", "huge"])
+def test_moves_are_optimal_beyond_32_bit_integers(kind):
+    """Float costs, and integer costs too large for 32-bit terms or a 32-bit flow."""
+    rng = np.random.default_rng(5)
+    for trial in range(4):
+        problem = random_grid_problem(
+            rng, (2, 4), 3, Smoothness.truncated_linear(2), 4, integer=kind == "huge"
+        )
+        if kind == "huge":  # every term beyond int32: the moves keep int64 terms and double flows
+            problem = Problem(problem.unary.astype(np.int64) * 2**33, problem.smoothness, problem.lam)
+        edges = _Edges(problem)
+        assert edges.dtype == (np.int64 if kind == "huge" else np.float64)
+        labels = rng.integers(0, 3, size=problem.n_nodes)
+        for a, b, part in expansion_moves(labels, 3):
+            move = build_move(edges, a, b, part)
+            residual, pushed = push_flow(move, problem.is_integer)
+            x, flow = solve_move(residual, problem.is_integer)
+            got = evaluate(problem, apply_move(labels, move, a, b, x).reshape(problem.shape)).total
+            best = best_move_by_brute_force(problem, labels, a, b, part)
+            base = evaluate(problem, a.reshape(problem.shape)).total
+            assert got == pytest.approx(best, rel=1e-12)
+            assert base + flow + pushed - move.offset == pytest.approx(best, rel=1e-12)
+
+
 def networkx_min_cut(move):
     g = nx.DiGraph()
     for i, u in enumerate(move.unary):
