@@ -369,7 +369,12 @@ def push_flow(move: MoveGraph, integer: bool) -> tuple[MoveGraph, int | float]:
 
 
 def solve_move(
-    move: MoveGraph, integer: bool, *, ties: str = "switch", pool: GraphPool | None = None
+    move: MoveGraph,
+    integer: bool,
+    *,
+    ties: str = "switch",
+    pool: GraphPool | None = None,
+    times: dict[str, float] | None = None,
 ) -> tuple[np.ndarray, int | float]:
     """Minimum cut of a move graph by PyMaxflow: ``x`` (True = take ``b``) and the max-flow value.
 
@@ -377,11 +382,14 @@ def solve_move(
     node to ``b`` (as GCO does), ``ties="keep"`` the one that keeps ``a`` (as the Middlebury MRF
     library does). The Boykov–Kolmogorov code labels undecided nodes with the source side, so
     "switch" solves the mirrored graph (``x' = 1 - x``: terminals and edge directions swapped).
-    The moves of the solvers first go through :func:`push_flow`.
+    The moves of the solvers first go through :func:`push_flow`. With ``times``, the seconds
+    spent giving PyMaxflow the graph (``graph_seconds``) and in its max-flow search and cut
+    (``maxflow_seconds``) are added to it.
     """
     n = len(move.nodes)
     if n == 0:
         return np.zeros(0, dtype=bool), 0
+    start = time.perf_counter()
     ctype = _capacity_type(move, integer)
     graph_type = maxflow.Graph[int] if ctype is np.intc else maxflow.Graph[float]
     graph = (pool or GraphPool()).get(graph_type, n, len(move.src))
@@ -398,8 +406,12 @@ def solve_move(
         graph.add_grid_tedges(ids, pay_zero, pay_one)
     else:
         graph.add_grid_tedges(ids, pay_one, pay_zero)
+    built = time.perf_counter()
     flow = graph.maxflow()
     sink_side = graph.get_grid_segments(ids)
+    if times is not None:
+        times["graph_seconds"] = times.get("graph_seconds", 0.0) + built - start
+        times["maxflow_seconds"] = times.get("maxflow_seconds", 0.0) + time.perf_counter() - built
     return (~sink_side if switch else sink_side), flow
 
 
@@ -489,6 +501,7 @@ def _move_making(
         "accepted_moves": 0,
         "build_seconds": 0.0,
         "push_seconds": 0.0,
+        "graph_seconds": 0.0,
         "maxflow_seconds": 0.0,
         "update_seconds": 0.0,
     }
@@ -515,7 +528,7 @@ def _move_making(
         t1 = clock()
         residual, _ = push_flow(move, edges.integer)
         t_push = clock()
-        x, _ = solve_move(residual, edges.integer, ties=ties, pool=pool)
+        x, _ = solve_move(residual, edges.integer, ties=ties, pool=pool, times=stats)
         t2 = clock()
         stats["moves"] += 1
         stats["truncated_terms"] += move.n_truncated
@@ -531,7 +544,6 @@ def _move_making(
                 success = True
         stats["build_seconds"] += t1 - t0
         stats["push_seconds"] += t_push - t1
-        stats["maxflow_seconds"] += t2 - t_push
         stats["update_seconds"] += clock() - t2
         if run.record(stats["moves"], labels.reshape(problem.shape), energy=energy):
             return None

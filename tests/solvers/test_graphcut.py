@@ -72,7 +72,7 @@ def test_each_move_is_optimal(kind, ties, neighborhood):
 def test_moves_are_optimal_beyond_32_bit_integers(kind):
     """Float costs, and integer costs too large for 32-bit terms or a 32-bit flow."""
     rng = np.random.default_rng(5)
-    for trial in range(4):
+    for _ in range(4):
         problem = random_grid_problem(
             rng, (2, 4), 3, Smoothness.truncated_linear(2), 4, integer=kind == "huge"
         )
