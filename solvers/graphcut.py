@@ -196,16 +196,20 @@ def _push_flow(src, dst, cap, rcap, u, reach):  # pragma: no cover - compiled
     """Push flow from source to sink capacities along the edges, in place (a reparametrisation).
 
     ``u > 0`` is a source capacity, ``u < 0`` a sink capacity (see :class:`MoveGraph`). Moving
-    ``d`` units of ``u`` from ``i`` to ``j`` while ``cap`` of ``i -> j`` drops and ``rcap``
-    rises by ``d`` leaves the cut function unchanged; where it meets a sink capacity it is flow.
-    The edges come with ``src`` ascending (as :func:`build_move` emits them); on a grid
-    ``dst > src`` too, so the edges form two acyclic orders, forward (``src -> dst``, in edge
-    order) and backward (``dst -> src``, in reverse), and each is swept once (on other graphs
-    the sweeps stay exact, only less effective): ``reach[i]`` first collects how much sink capacity ``i`` can
-    reach downstream, and supply moves on only that far, so it is not parked where no sink
-    waits. A last pass pushes the paths ``s -> i -> j -> t`` of single edges. On mrf2008 this
-    leaves the Boykov–Kolmogorov search less than 60 % of its work. ``reach`` is scratch of one
-    entry per node, in a type that holds the sum of all capacities.
+    ``d <= min(u[i], cap)`` units of ``u`` from ``i`` to ``j`` while ``cap`` of ``i -> j``
+    drops and ``rcap`` rises by ``d`` (the *push* of Goldberg and Tarjan's preflow algorithm)
+    leaves the cut function unchanged; where it meets a sink capacity it is flow. The edges
+    come with ``src`` ascending (as :func:`build_move` emits them); on a grid ``dst > src`` too,
+    so the edges form two acyclic orders, forward (``src -> dst``, in edge order) and backward
+    (``dst -> src``, in reverse), and each is swept once: ``reach[i]`` first collects how much
+    sink capacity ``i`` can reach downstream, and supply moves on only that far, so it is not
+    parked where no sink waits. On other graphs the sweeps stay exact, only less effective. A
+    last pass pushes the paths ``s -> i -> j -> t`` of single edges. On mrf2008 this leaves the
+    Boykov–Kolmogorov search less than 60 % of its work. ``reach`` is scratch of one entry per
+    node, in a type that holds the sum of all capacities.
+
+    A. V. Goldberg and R. E. Tarjan, "A New Approach to the Maximum-Flow Problem", J. ACM 35(4),
+    1988.
     """
     m = src.shape[0]
     # forward sweep
