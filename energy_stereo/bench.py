@@ -425,8 +425,13 @@ def format_message_rows(rows: Sequence[MessageRow]) -> str:
     return table([head, *body])
 
 
+#: The phases of our graph-cut runs in the ``profile %`` column: our graph construction, the
+#: flow pushed before the max-flow, handing the graph to PyMaxflow, its max-flow search.
+PROFILE_PHASES = ("build", "push", "graph", "maxflow")
+
+
 def format_rows(rows: Sequence[BenchRow]) -> str:
-    """The benchmark as a plain-text table."""
+    """The benchmark as a plain-text table (``profile %``: shares of :data:`PROFILE_PHASES`)."""
     head = [
         "energy",
         "method",
@@ -437,10 +442,15 @@ def format_rows(rows: Sequence[BenchRow]) -> str:
         "ratio",
         "s to peer E",
         "ratio at peer E",
+        "profile %",
         "status",
     ]
     body = []
     for r in rows:
+        spent = [r.extra.get(f"{phase}_seconds") for phase in PROFILE_PHASES]
+        profile = "-"
+        if r.seconds and None not in spent:
+            profile = "/".join(f"{100 * t / r.seconds:.0f}" for t in spent)
         body.append(
             [
                 r.energy_name,
@@ -452,6 +462,7 @@ def format_rows(rows: Sequence[BenchRow]) -> str:
                 "-" if r.ratio is None else f"{r.ratio:.2f}",
                 "-" if r.seconds_to_peer_energy is None else f"{r.seconds_to_peer_energy:.2f}",
                 "-" if r.ratio_at_peer_energy is None else f"{r.ratio_at_peer_energy:.2f}",
+                profile,
                 r.status + (f" ({r.note})" if r.note and r.status != "converged" else ""),
             ]
         )

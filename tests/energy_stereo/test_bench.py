@@ -21,7 +21,11 @@ def test_bench_graphcut_tsukuba(data_root, tmp_path, capsys):
         r for r in record["rows"] if r["implementation"] == "energy-stereo" and r["energy_name"] == "tsukuba"
     ]
     assert ours and ours[0]["energy"] <= 370_803 and ours[0]["seconds"] > 0
-    assert {"build_seconds", "maxflow_seconds"} <= set(ours[0]["extra"])
+    phases = {f"{phase}_seconds" for phase in ("build", "push", "graph", "maxflow", "update")}
+    assert phases <= set(ours[0]["extra"])
+    # the phases account for nearly all of the run, and the table shows their shares
+    assert 0.8 < sum(ours[0]["extra"][p] for p in phases) / ours[0]["seconds"] <= 1
+    assert "profile %" in table
 
 
 def test_bench_messages_tsukuba(data_root, tmp_path, capsys):
