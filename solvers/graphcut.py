@@ -193,7 +193,7 @@ def _build_move_kernel(
 
 @nb.njit(cache=True)
 def _push_flow(src, dst, cap, rcap, u, reach):  # pragma: no cover - compiled
-    """Push flow from source to sink capacities along the edges, in place (a reparametrisation).
+    """Push flow from source to sink capacities along the edges, in place; returns the flow.
 
     ``u > 0`` is a source capacity, ``u < 0`` a sink capacity (see :class:`MoveGraph`). Moving
     ``d <= min(u[i], cap)`` units of ``u`` from ``i`` to ``j`` while ``cap`` of ``i -> j``
@@ -212,6 +212,7 @@ def _push_flow(src, dst, cap, rcap, u, reach):  # pragma: no cover - compiled
     1988.
     """
     m = src.shape[0]
+    flow = 0.0  # the sink capacity used up (exact: sums of integers below 2**53, or doubles)
     # forward sweep
     reach[:] = 0
     for e in range(m - 1, -1, -1):
@@ -223,6 +224,7 @@ def _push_flow(src, dst, cap, rcap, u, reach):  # pragma: no cover - compiled
         if u[i] > 0 and cap[e] > 0:
             d = min(u[i], cap[e], max(-u[j], 0) + reach[j])
             if d > 0:
+                flow += min(d, max(-u[j], 0))
                 u[i] -= d
                 u[j] += d
                 cap[e] -= d
@@ -238,6 +240,7 @@ def _push_flow(src, dst, cap, rcap, u, reach):  # pragma: no cover - compiled
         if u[j] > 0 and rcap[e] > 0:
             d = min(u[j], rcap[e], max(-u[i], 0) + reach[i])
             if d > 0:
+                flow += min(d, max(-u[i], 0))
                 u[j] -= d
                 u[i] += d
                 rcap[e] -= d
@@ -248,16 +251,19 @@ def _push_flow(src, dst, cap, rcap, u, reach):  # pragma: no cover - compiled
         j = dst[e]
         if u[i] > 0 and u[j] < 0 and cap[e] > 0:
             d = min(u[i], cap[e], -u[j])
+            flow += d
             u[i] -= d
             u[j] += d
             cap[e] -= d
             rcap[e] += d
         elif u[j] > 0 and u[i] < 0 and rcap[e] > 0:
             d = min(u[j], rcap[e], -u[i])
+            flow += d
             u[j] -= d
             u[i] += d
             rcap[e] -= d
             cap[e] += d
+    return flow
 
 
 @nb.njit(cache=True)
@@ -342,12 +348,22 @@ class GraphPool:
         return graph
 
 
+@nb.njit(cache=True)
+def _total_capacity(u, cap, rcap):  # pragma: no cover - compiled
+    """``sum |u| + sum cap + sum rcap`` in one pass, in doubles (exact far beyond 32 bits)."""
+    total = 0.0
+    for i in range(u.shape[0]):
+        total += abs(u[i])
+    for e in range(cap.shape[0]):
+        total += cap[e] + rcap[e]
+    return total
+
+
 def _capacity_type(move: MoveGraph, integer: bool) -> type:
     """PyMaxflow's C type for a move: ints where every capacity and the flow fit, else doubles."""
-    if not integer:
+    if not integer or _total_capacity(move.unary, move.cap, move.rcap) > _INT32_MAX:
         return np.float64
-    total = np.abs(move.unary).sum() + move.cap.sum() + move.rcap.sum()
-    return np.intc if total <= _INT32_MAX else np.float64
+    return np.intc
 
 
 def push_flow(move: MoveGraph, integer: bool) -> tuple[MoveGraph, int | float]:
@@ -365,11 +381,8 @@ def push_flow(move: MoveGraph, integer: bool) -> tuple[MoveGraph, int | float]:
     rcap = move.rcap.astype(ctype)
     # pushes never raise the total, so the residual graph keeps the type; reach sums
     # capacities, so it fits it too
-    wide = np.float64 if ctype is np.float64 else np.int64
-    sink_before = -u[u < 0].sum(dtype=wide)
-    _push_flow(_unsigned(move.src), _unsigned(move.dst), cap, rcap, u, np.empty(len(u), dtype=ctype))
-    pushed = sink_before + u[u < 0].sum(dtype=wide)  # the sink capacity the pushes used up
-    return replace(move, unary=u, cap=cap, rcap=rcap), pushed
+    pushed = _push_flow(_unsigned(move.src), _unsigned(move.dst), cap, rcap, u, np.empty(len(u), dtype=ctype))
+    return replace(move, unary=u, cap=cap, rcap=rcap), (int(pushed) if ctype is np.intc else float(pushed))
 
 
 def solve_move(
