@@ -203,52 +203,51 @@ def _push_flow(src, dst, cap, rcap, u, reach):  # pragma: no cover - compiled
     so the edges form two acyclic orders, forward (``src -> dst``, in edge order) and backward
     (``dst -> src``, in reverse), and each is swept once: ``reach[i]`` first collects how much
     sink capacity ``i`` can reach downstream, and supply moves on only that far, so it is not
-    parked where no sink waits. On other graphs the sweeps stay exact, only less effective. A
-    last pass pushes the paths ``s -> i -> j -> t`` of single edges. On mrf2008 this leaves the
-    Boykov–Kolmogorov search less than 60 % of its work. ``reach`` is scratch of one entry per
-    node, in a type that holds the sum of all capacities.
+    parked where no sink waits. On other graphs the sweeps stay exact, only less effective.
+    Each edge's one-edge path ``s -> i -> j -> t`` left over is pushed behind the backward
+    sweep. Three passes over the edges in all; on mrf2008 they leave the Boykov–Kolmogorov
+    search less than 60 % of its work. ``reach`` is scratch of two entries per node, in a type
+    that holds the sum of all capacities.
 
     A. V. Goldberg and R. E. Tarjan, "A New Approach to the Maximum-Flow Problem", J. ACM 35(4),
     1988.
     """
     m = src.shape[0]
+    n = u.shape[0]
+    ahead = reach[:n]  # forward sweep: sink capacity reachable along src -> dst
+    behind = reach[n:]  # backward sweep: along dst -> src
     flow = 0.0  # the sink capacity used up (exact: sums of integers below 2**53, or doubles)
-    # forward sweep
-    reach[:] = 0
+    ahead[:] = 0
     for e in range(m - 1, -1, -1):
         j = dst[e]
-        reach[src[e]] += min(cap[e], max(-u[j], 0) + reach[j])
+        ahead[src[e]] += min(cap[e], max(-u[j], 0) + ahead[j])
+    # the forward pushes, and the backward reach behind them: a node's sink capacity is final
+    # once the edges into it are done (earlier ones), as pushes out of it never create any
+    behind[:] = 0
     for e in range(m):
         i = src[e]
         j = dst[e]
         if u[i] > 0 and cap[e] > 0:
-            d = min(u[i], cap[e], max(-u[j], 0) + reach[j])
+            d = min(u[i], cap[e], max(-u[j], 0) + ahead[j])
             if d > 0:
                 flow += min(d, max(-u[j], 0))
                 u[i] -= d
                 u[j] += d
                 cap[e] -= d
                 rcap[e] += d
-    # backward sweep
-    reach[:] = 0
-    for e in range(m):
-        i = src[e]
-        reach[dst[e]] += min(rcap[e], max(-u[i], 0) + reach[i])
+        behind[j] += min(rcap[e], max(-u[i], 0) + behind[i])
+    # the backward pushes, then the one-edge paths left at each edge
     for e in range(m - 1, -1, -1):
         i = src[e]
         j = dst[e]
         if u[j] > 0 and rcap[e] > 0:
-            d = min(u[j], rcap[e], max(-u[i], 0) + reach[i])
+            d = min(u[j], rcap[e], max(-u[i], 0) + behind[i])
             if d > 0:
                 flow += min(d, max(-u[i], 0))
                 u[j] -= d
                 u[i] += d
                 rcap[e] -= d
                 cap[e] += d
-    # single-edge paths left over
-    for e in range(m):
-        i = src[e]
-        j = dst[e]
         if u[i] > 0 and u[j] < 0 and cap[e] > 0:
             d = min(u[i], cap[e], -u[j])
             flow += d
@@ -381,7 +380,8 @@ def push_flow(move: MoveGraph, integer: bool) -> tuple[MoveGraph, int | float]:
     rcap = move.rcap.astype(ctype)
     # pushes never raise the total, so the residual graph keeps the type; reach sums
     # capacities, so it fits it too
-    pushed = _push_flow(_unsigned(move.src), _unsigned(move.dst), cap, rcap, u, np.empty(len(u), dtype=ctype))
+    scratch = np.empty(2 * len(u), dtype=ctype)
+    pushed = _push_flow(_unsigned(move.src), _unsigned(move.dst), cap, rcap, u, scratch)
     return replace(move, unary=u, cap=cap, rcap=rcap), (int(pushed) if ctype is np.intc else float(pushed))
 
 
