@@ -191,6 +191,20 @@ def _build_move_kernel(
     return m, truncated
 
 
+@nb.njit(inline="always")
+def _push(u, out, back, e, i, j, d):  # pragma: no cover - compiled
+    """Send ``d`` from node ``i`` to ``j`` over edge ``e``; returns the part that meets a sink.
+
+    ``out[e]`` is the edge's ``i -> j`` capacity, ``back[e]`` its reverse.
+    """
+    sunk = min(d, max(-u[j], 0))
+    u[i] -= d
+    u[j] += d
+    out[e] -= d
+    back[e] += d
+    return sunk
+
+
 @nb.njit(cache=True)
 def _push_flow(src, dst, cap, rcap, u, reach):  # pragma: no cover - compiled
     """Push flow from source to sink capacities along the edges, in place; returns the flow.
@@ -230,11 +244,7 @@ def _push_flow(src, dst, cap, rcap, u, reach):  # pragma: no cover - compiled
         if u[i] > 0 and cap[e] > 0:
             d = min(u[i], cap[e], max(-u[j], 0) + ahead[j])
             if d > 0:
-                flow += min(d, max(-u[j], 0))
-                u[i] -= d
-                u[j] += d
-                cap[e] -= d
-                rcap[e] += d
+                flow += _push(u, cap, rcap, e, i, j, d)
         behind[j] += min(rcap[e], max(-u[i], 0) + behind[i])
     # the backward pushes, then the one-edge paths left at each edge
     for e in range(m - 1, -1, -1):
@@ -243,25 +253,11 @@ def _push_flow(src, dst, cap, rcap, u, reach):  # pragma: no cover - compiled
         if u[j] > 0 and rcap[e] > 0:
             d = min(u[j], rcap[e], max(-u[i], 0) + behind[i])
             if d > 0:
-                flow += min(d, max(-u[i], 0))
-                u[j] -= d
-                u[i] += d
-                rcap[e] -= d
-                cap[e] += d
+                flow += _push(u, rcap, cap, e, j, i, d)
         if u[i] > 0 and u[j] < 0 and cap[e] > 0:
-            d = min(u[i], cap[e], -u[j])
-            flow += d
-            u[i] -= d
-            u[j] += d
-            cap[e] -= d
-            rcap[e] += d
+            flow += _push(u, cap, rcap, e, i, j, min(u[i], cap[e], -u[j]))
         elif u[j] > 0 and u[i] < 0 and rcap[e] > 0:
-            d = min(u[j], rcap[e], -u[i])
-            flow += d
-            u[j] -= d
-            u[i] += d
-            rcap[e] -= d
-            cap[e] += d
+            flow += _push(u, rcap, cap, e, j, i, min(u[j], rcap[e], -u[i]))
     return flow
 
 
